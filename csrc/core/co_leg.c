@@ -866,6 +866,19 @@ int co_leg_eval(const co_model *m, const co_legin *in, const double *y, double *
       pe -= m->mass[i] * (k.grav[0] * c[i][0] + k.grav[1] * c[i][1]);
     }
     out->energy = ke + pe;
+    /* d(crank power)/dQ (derived): G' lambda = rv exactly (rv . g = 0 is the equation of motion
+     * and g spans the null space of G), so crank power = -lambda . dS/dt = -qd' rv
+     * = Q . qd - qd' (M qdd + bias); with d qdd/dQ = g g' / meff,
+     *   d(crank power)/dQ = qd - (qd' M g / meff) g,  qd' M g = sum_i m_i (J_i qd).(J_i g)
+     *                                                         + I_i (j_i . qd)(j_i . g). */
+    double qdMg = 0.0;
+    for (int i = 0; i < 3; i++) {
+      const double v0 = J[i][0][0] * k.qd[0] + J[i][0][1] * k.qd[1] + J[i][0][2] * k.qd[2];
+      const double v1 = J[i][1][0] * k.qd[0] + J[i][1][1] * k.qd[1] + J[i][1][2] * k.qd[2];
+      const double wi = jv[i][0] * k.qd[0] + jv[i][1] * k.qd[1] + jv[i][2] * k.qd[2];
+      qdMg += m->mass[i] * (v0 * Jg[i][0] + v1 * Jg[i][1]) + m->izz[i] * wi * jg[i];
+    }
+    for (int j = 0; j < 3; j++) out->dpower_dQ[j] = k.qd[j] - qdMg / meff * k.g[j];
     /* knee: intersegmental force on shank + foot from the thigh side (Newton on the two
      * segments; muscles act as joint moments in the equations of motion), then the contact
      * force after removing the pulls of the muscles crossing the knee (Neptune & Kautz 2000) */

@@ -100,6 +100,15 @@ double co_activation_rate(double u, double a, double tau_act, double tau_deact, 
   return (uc - ac) * k;
 }
 
+/* d(da/dt)/du of co_activation_rate (derived from Raasch et al. 1997 as above): for 0 <= u <= 1,
+ *   d/du [(u - a) k(u)] = k + (u - a) (1/tau_act - 1/tau_deact),  k = u/tau_act + (1-u)/tau_deact;
+ * 0 where the clip of u is active (u < 0 or u > 1). */
+double co_activation_rate_du(double u, double a, double tau_act, double tau_deact) {
+  if (u < 0.0 || u > 1.0) return 0.0;
+  const double ac = co_clip(a, 0.0, 1.0);
+  return u / tau_act + (1.0 - u) / tau_deact + (u - ac) * (1.0 / tau_act - 1.0 / tau_deact);
+}
+
 /* Excitation, Rankin & Neptune (2008) eq. (1): u = A exp(-0.5 |((t - mu)/sigma)^n|), with t and
  * mu, sigma as fractions of the crank period and the periodic distance d = phase - mu wrapped
  * into [-0.5, 0.5) (|d| is continuous across the wrap). */
@@ -109,6 +118,27 @@ double co_excitation(const double p[4], double phase) {
   d -= floor(d + 0.5);
   const double x = fabs(d) / sigma;
   return A * exp(-0.5 * pow(x, n));
+}
+
+/* Partial derivatives of eq. (1) (derived): with d wrapped as above, x = |d|/sigma and
+ * e = exp(-x^n/2),
+ *   du/dA = e,  du/dmu = A e (n/2) x^(n-1) sgn(d) / sigma,  du/dsigma = A e (n/2) x^n / sigma,
+ *   du/dn = -A e (x^n/2) ln x  (0 at x = 0, the limit).
+ * At d = 0 du/dmu is taken as 0 (for n = 1 the pattern has a kink there, for n < 1 an integrable
+ * singularity of measure zero in time; for n > 1 it is 0); at |d| = 1/2 the periodic distance has
+ * a kink and the one-sided value of the branch d in [-1/2, 1/2) is returned. */
+double co_excitation_grad(const double p[4], double phase, double du[4]) {
+  const double A = p[0], mu = p[1], sigma = p[2], n = p[3];
+  double d = phase - mu;
+  d -= floor(d + 0.5);
+  const double x = fabs(d) / sigma;
+  const double xn = pow(x, n);
+  const double e = exp(-0.5 * xn);
+  du[0] = e;
+  du[1] = (x > 0.0) ? A * e * 0.5 * n * (xn / x) * co_sgn(d) / sigma : 0.0;
+  du[2] = A * e * 0.5 * n * xn / sigma;
+  du[3] = (x > 0.0) ? -A * e * 0.5 * xn * log(x) : 0.0;
+  return A * e;
 }
 
 /* ---------------------------------------------------------------------------------------------

@@ -953,6 +953,42 @@ static PyTypeObject ModelType = {
  * ------------------------------------------------------------------------------------------- */
 static PyObject *IntegrationError;
 
+/* the info dict of a simulation result (steals nothing) */
+static PyObject *result_info(const co_simresult *r, int na) {
+  npy_intp d2[2] = {2, na};
+  PyArrayObject *mtw = (PyArrayObject *)PyArray_SimpleNew(2, d2, NPY_DOUBLE);
+  if (!mtw) return NULL;
+  for (int leg = 0; leg < 2; leg++)
+    for (int i = 0; i < na; i++) ((double *)PyArray_DATA(mtw))[leg * na + i] = r->mt_work[leg][i];
+  return Py_BuildValue(
+      "{s:d,s:(dd),s:(dd),s:(dd),s:N,s:(dd),s:(dd),s:(ll),s:(ll),s:(ll),s:(ll),s:(ll),s:(ll),"
+      "s:(ll),s:(ll),s:l,s:l}",
+      "period", r->period, "mean_power", r->mean_power[0], r->mean_power[1], "crank_work",
+      r->crank_work[0], r->crank_work[1], "passive_work", r->passive_work[0], r->passive_work[1],
+      "mt_work", mtw, "energy0", r->energy0[0], r->energy0[1], "energy1", r->energy1[0],
+      r->energy1[1], "nsteps", r->nsteps[0], r->nsteps[1], "nrhs", r->nrhs[0], r->nrhs[1], "njac",
+      r->njac[0], r->njac[1], "nsetups", r->nsetups[0], r->nsetups[1], "nerrfails",
+      r->nerrfails[0], r->nerrfails[1], "nniters", r->nniters[0], r->nniters[1], "nncfails",
+      r->nncfails[0], r->nncfails[1], "nrhs_jac", r->nrhs_jac[0], r->nrhs_jac[1],
+      "warn_pennation", r->warn_pennation, "warn_lm", r->warn_lm);
+}
+
+/* raise the exception of a failed co_simulate / co_simulate_sens */
+static void raise_sim_error(int st, const char *err, const co_simresult *r) {
+  PyObject *exc = (st == CO_ERR_CVODE || st == CO_ERR_NONFINITE) ? IntegrationError
+                  : (st == CO_ERR_NOMEM)                         ? PyExc_MemoryError
+                                                                 : PyExc_ValueError;
+  if (exc == IntegrationError) {
+    PyObject *e = Py_BuildValue("(sdd)", err, r->fail_t, r->fail_theta);
+    if (e) {
+      PyErr_SetObject(exc, e);
+      Py_DECREF(e);
+    }
+  } else {
+    PyErr_SetString(exc, err);
+  }
+}
+
 static PyObject *py_simulate(PyObject *self, PyObject *args, PyObject *kw) {
   (void)self;
   static char *kwlist[] = {"model", "ring", "exc", "cadence_rpm", "cycles", "mode", "run_angle",
@@ -1002,41 +1038,12 @@ static PyObject *py_simulate(PyObject *self, PyObject *args, PyObject *kw) {
   Py_BEGIN_ALLOW_THREADS st = co_simulate(m, &ring, &opt, recp, r, err, sizeof err);
   Py_END_ALLOW_THREADS Py_DECREF(omodel);
   if (st) {
-    PyObject *exc = (st == CO_ERR_CVODE || st == CO_ERR_NONFINITE) ? IntegrationError
-                    : (st == CO_ERR_NOMEM)                         ? PyExc_MemoryError
-                                                                   : PyExc_ValueError;
-    if (exc == IntegrationError) {
-      PyObject *e = Py_BuildValue("(sdd)", err, r->fail_t, r->fail_theta);
-      if (e) {
-        PyErr_SetObject(exc, e);
-        Py_DECREF(e);
-      }
-    } else {
-      PyErr_SetString(exc, err);
-    }
+    raise_sim_error(st, err, r);
     PyMem_RawFree(r);
     Py_XDECREF(rec);
     return NULL;
   }
-  npy_intp d2[2] = {2, na};
-  PyArrayObject *mtw = (PyArrayObject *)PyArray_SimpleNew(2, d2, NPY_DOUBLE);
-  if (!mtw) {
-    PyMem_RawFree(r);
-    Py_XDECREF(rec);
-    return NULL;
-  }
-  for (int leg = 0; leg < 2; leg++)
-    for (int i = 0; i < na; i++) ((double *)PyArray_DATA(mtw))[leg * na + i] = r->mt_work[leg][i];
-  PyObject *info = Py_BuildValue(
-      "{s:d,s:(dd),s:(dd),s:(dd),s:N,s:(dd),s:(dd),s:(ll),s:(ll),s:(ll),s:(ll),s:(ll),s:(ll),"
-      "s:(ll),s:(ll),s:l,s:l}",
-      "period", r->period, "mean_power", r->mean_power[0], r->mean_power[1], "crank_work",
-      r->crank_work[0], r->crank_work[1], "passive_work", r->passive_work[0], r->passive_work[1],
-      "mt_work", mtw, "energy0", r->energy0[0], r->energy0[1], "energy1", r->energy1[0],
-      r->energy1[1], "nsteps", r->nsteps[0], r->nsteps[1], "nrhs", r->nrhs[0], r->nrhs[1], "njac",
-      r->njac[0], r->njac[1], "nsetups", r->nsetups[0], r->nsetups[1], "nerrfails",
-      r->nerrfails[0], r->nerrfails[1], "nniters", r->nniters[0], r->nniters[1], "nncfails", r->nncfails[0], r->nncfails[1], "nrhs_jac",
-      r->nrhs_jac[0], r->nrhs_jac[1], "warn_pennation", r->warn_pennation, "warn_lm", r->warn_lm);
+  PyObject *info = result_info(r, na);
   PyMem_RawFree(r);
   if (!info) {
     Py_XDECREF(rec);
@@ -1047,6 +1054,86 @@ static PyObject *py_simulate(PyObject *self, PyObject *args, PyObject *kw) {
     rec = (PyArrayObject *)Py_None;
   }
   return Py_BuildValue("NN", info, rec);
+}
+
+/* simulate_grad(model, ring, exc, cadence_rpm, ...) -> (info, grad): co_simulate_sens */
+static PyObject *py_simulate_grad(PyObject *self, PyObject *args, PyObject *kw) {
+  (void)self;
+  static char *kwlist[] = {"model",     "ring",     "exc",       "cadence_rpm", "cycles",
+                           "mode",      "run_angle", "nodes",    "rtol",        "atol",
+                           "max_steps", "perimeter", "exc_grad", "ring_grad",   "errcon",
+                           "central",   "ring_step", "threads",  NULL};
+  PyObject *omodel, *oring, *oexc, *orpm, *omode = NULL, *orun = NULL;
+  int cycles = 4, nodes = CO_CRANK_NDEFAULT, exc_grad = 1, ring_grad = 1, errcon = 0,
+      central = 0, threads = 1;
+  double rtol = 1e-6, atol = 1e-6, perimeter = 0.0, ring_step = 0.0;
+  long max_steps = 200000;
+  if (!PyArg_ParseTupleAndKeywords(args, kw, "O!OOO|iOOiddldppppdi", kwlist, &ModelType,
+                                   &omodel, &oring, &oexc, &orpm, &cycles, &omode, &orun, &nodes,
+                                   &rtol, &atol, &max_steps, &perimeter, &exc_grad, &ring_grad,
+                                   &errcon, &central, &ring_step, &threads))
+    return NULL;
+  co_simopts opt;
+  memset(&opt, 0, sizeof opt);
+  co_ring ring;
+  if (parse_ring(oring, &ring) || parse_exc(oexc, opt.exc) ||
+      parse_double(orpm, "cadence_rpm", &opt.cadence_rpm) ||
+      parse_mode_run(omode, orun, &opt.mode, &opt.run_angle))
+    return NULL;
+  opt.cycles = cycles;
+  opt.nodes = nodes;
+  opt.rtol = rtol;
+  opt.atol = atol;
+  opt.max_steps = max_steps;
+  opt.samples_per_cycle = 0;
+  opt.linsolver = CO_LS_ARROW;
+  co_sensopts so = {exc_grad, ring_grad, perimeter, errcon, central, ring_step, threads};
+  const co_model *m = ((ModelObject *)omodel)->m;
+  co_simresult *r = (co_simresult *)PyMem_RawMalloc(sizeof(co_simresult));
+  co_sensresult *sr = (co_sensresult *)PyMem_RawMalloc(sizeof(co_sensresult));
+  if (!r || !sr) {
+    PyMem_RawFree(r);
+    PyMem_RawFree(sr);
+    return PyErr_NoMemory();
+  }
+  char err[ERRSZ];
+  err[0] = 0;
+  int st;
+  Py_INCREF(omodel);
+  Py_BEGIN_ALLOW_THREADS st = co_simulate_sens(m, &ring, &opt, &so, r, sr, err, sizeof err);
+  Py_END_ALLOW_THREADS Py_DECREF(omodel);
+  PyObject *info = NULL, *sinfo = NULL;
+  PyArrayObject *grad = NULL;
+  if (st) {
+    raise_sim_error(st, err, r);
+    goto done;
+  }
+  const int ns = sr->nexc + sr->nring;
+  grad = new_array1d(ns);
+  info = grad ? result_info(r, m->nact) : NULL;
+  if (!info) goto done;
+  memcpy(PyArray_DATA(grad), sr->grad, sizeof(double) * (size_t)ns);
+  sinfo = Py_BuildValue("{s:(ll),s:(ll),s:(ll),s:(ll),s:(ll),s:(iiiii)}", "nfsens",
+                        sr->nfsens[0], sr->nfsens[1], "nevals_sens", sr->nevals[0],
+                        sr->nevals[1], "nsens_errfails", sr->nsens_errfails[0],
+                        sr->nsens_errfails[1], "nsens_niters", sr->nsens_niters[0],
+                        sr->nsens_niters[1], "nsens_ncfails", sr->nsens_ncfails[0],
+                        sr->nsens_ncfails[1], "ring_stencil", sr->ring_stencil[0],
+                        sr->ring_stencil[1], sr->ring_stencil[2], sr->ring_stencil[3],
+                        sr->ring_stencil[4]);
+  if (!sinfo || PyDict_Update(info, sinfo)) {
+    Py_CLEAR(info);
+    goto done;
+  }
+done:
+  Py_XDECREF(sinfo);
+  PyMem_RawFree(r);
+  PyMem_RawFree(sr);
+  if (!info) {
+    Py_XDECREF(grad);
+    return NULL;
+  }
+  return Py_BuildValue("NN", info, grad);
 }
 
 /* simulate_batch(model, rings (m,5), excs (m,40), cadence_rpm, threads=1, ...) ->
@@ -1255,6 +1342,16 @@ static PyMethodDef methods[] = {
      "rtol=1e-6, atol=1e-6, max_steps=200000, samples_per_cycle=100, linsolver=0) -> (info, "
      "rec)\n\nBoth legs; rec has shape (2, cycles*samples_per_cycle+1, width) or is None. "
      "The GIL is released during the integration."},
+    {"simulate_grad", (PyCFunction)(void (*)(void))py_simulate_grad, METH_VARARGS | METH_KEYWORDS,
+     "simulate_grad(model, ring, exc, cadence_rpm, cycles=4, mode='chainline', run_angle=0, "
+     "nodes=512, rtol=1e-6, atol=1e-6, max_steps=200000, perimeter=0, exc_grad=True, "
+     "ring_grad=True, errcon=False, central=False, ring_step=0, threads=1) -> (info, grad)\n\n"
+     "A simulation (info as simulate's, plus sensitivity counters) and the gradient of the mean "
+     "crank power of both legs [W per unit] with respect to the 40 excitation parameters "
+     "(exc_grad) and the ring parameters (a, b, n1, n2, phi [rad]) (ring_grad), by CVODES "
+     "forward sensitivities.  perimeter > 0 normalizes the ring (and every perturbed ring) to "
+     "that perimeter [m], so a and b are relative scale factors.  threads=2 integrates the legs "
+     "in parallel.  The GIL is released."},
     {"simulate_batch", (PyCFunction)(void (*)(void))py_simulate_batch,
      METH_VARARGS | METH_KEYWORDS,
      "simulate_batch(model, rings, excs, cadence_rpm, threads=1, cycles=4, mode='chainline', "

@@ -21,7 +21,7 @@ from .rider import ACTUATORS, Rider
 from .simulate import (ChainoptError, ChainoptWarning, EnergyAccount, IntegrationError,
                        SimResult, simulate)
 from .design import DesignSpace
-from .optimize import OptResult, optimize
+from .optimize import OptResult, gradient, optimize
 from . import study
 
 __version__ = "0.1.0"
@@ -39,6 +39,7 @@ __all__ = [
     "simulate",
     "DesignSpace",
     "OptResult",
+    "gradient",
     "optimize",
     "CHAIN_PITCH",
     "REFERENCE_TEETH",

@@ -3,13 +3,28 @@
 
 Methods: ``"sa"`` (Goffe et al. 1994 simulated annealing, the paper's; :mod:`chainopt.anneal`);
 NLopt's algorithms by name -- global ``GN_CRS2_LM``, ``GN_ISRES``, ``GN_ESCH``, ``GN_DIRECT_L``,
-``G_MLSL_LDS`` (with an LN_BOBYQA local optimizer), local ``LN_BOBYQA``, ``LN_SBPLX``,
-``LN_COBYLA``; and ``"pipeline"`` (a global NLopt method, then a local one from its best point;
+``G_MLSL_LDS`` (with an LN_BOBYQA local optimizer), local derivative-free ``LN_BOBYQA``,
+``LN_SBPLX``, ``LN_COBYLA``, local gradient-based ``LD_SLSQP``, ``LD_MMA``, ``LD_LBFGS``; and
+``"pipeline"`` (a global NLopt method, then a local one from its best point;
 ``method="pipeline:GN_CRS2_LM+LN_BOBYQA"`` chooses them; ``"pipeline:sa+LN_BOBYQA"`` polishes
-an annealing result locally with the last 20 % of the budget).  Every objective evaluation is one call
-into C that releases the GIL; SA evaluates its independent chains in one batch call on several
-threads.  A failed simulation scores as infeasible (it is counted in ``nfail``, never aborts the
-run and never becomes the result).
+an annealing result locally with the last 20 % of the budget, ``"pipeline:sa+LD_SLSQP"`` with a
+gradient method); ``"multistart:LD_SLSQP"`` (any LD method) runs the gradient method briefly
+from ``x0`` and from random perturbations of it, then continues from the best point found
+(``ms_options``, :data:`MULTISTART`).  Every objective
+evaluation is one call into C that releases the GIL; SA evaluates its independent chains in one
+batch call on several threads.  A failed simulation scores as infeasible (it is counted in
+``nfail``, never aborts the run and never becomes the result).
+
+Gradient-based methods take the gradient of the mean crank power from CVODES forward
+sensitivities (:func:`gradient`, ``chainopt._core.simulate_grad``) whenever NLopt asks for it
+(SLSQP's line search asks for values only); an evaluation with the gradient costs about as much
+wall time as ``grad_cost`` simulations (:class:`OptResult`; ``bench/bench_gradient.py``).
+They run in the unit box z = (x - lower) / (upper - lower) with the objective scaled so that
+the first steepest-ascent step is 5 % of the box (the start Hessian of SLSQP and L-BFGS is the
+identity), and by default at CVODE tolerances of ``GRADIENT_RTOL``: at the derivative-free
+default of 1e-4 the mean power jumps by up to ~0.4 % between neighbouring designs (the step
+sequence changes), which a line search cannot follow.  The convexity of the ring (:func:`chainopt.concavity`, exponents <= 2)
+holds by the design bounds (:mod:`chainopt.design`), which every NLopt method respects.
 """
 
 from __future__ import annotations
@@ -26,15 +41,26 @@ from . import _core
 from . import _validate as V
 from .anneal import anneal
 from .chainring import Chainring
-from .design import DesignSpace
+from .design import N_EXC, DesignSpace
 from .excitation import Excitation
 from .rider import Rider
 
 NLOPT_GLOBAL = ("GN_CRS2_LM", "GN_ISRES", "GN_ESCH", "GN_DIRECT_L", "G_MLSL_LDS")
 NLOPT_LOCAL = ("LN_BOBYQA", "LN_SBPLX", "LN_COBYLA")
-METHODS = ("sa", "pipeline") + NLOPT_GLOBAL + NLOPT_LOCAL
+NLOPT_GRADIENT = ("LD_SLSQP", "LD_MMA", "LD_LBFGS")
+METHODS = ("sa", "pipeline", "multistart") + NLOPT_GLOBAL + NLOPT_LOCAL + NLOPT_GRADIENT
 #: score of a point whose simulation failed [W]
 FAILED = -1.0e4
+#: CVODE rtol = atol of gradient-based methods (and of :func:`gradient`) unless given
+GRADIENT_RTOL = 1e-6
+#: CVODE step limit per leg of the optimizers' gradient evaluations: ~15 times the steps of a
+#: normal one at GRADIENT_RTOL (~1200 per leg), so that a design whose dynamics turn very stiff
+#: fails in seconds instead of integrating 45 sensitivities over 200 000 tiny steps
+GRADIENT_MAX_STEPS = 20000
+#: multistart defaults: starts; the standard deviation of the start perturbations as a fraction
+#: of each variable's range (None: uniformly random starts); the share of the budget spent on
+#: the starts (evenly) before the best point found is polished with the rest
+MULTISTART = {"starts": 4, "spread": 0.1, "screen": 0.5}
 
 
 @dataclass(frozen=True)
@@ -58,6 +84,21 @@ class OptResult:
     cadence_rpm: float
     wall_time: float
     space: DesignSpace = field(repr=False, default=None)
+    #: evaluations that also computed the gradient (gradient-based methods)
+    ngrad: int = 0
+    #: median wall time of this run's (successful) gradient evaluations / that of one simulation
+    #: at the result (timed after the run at the same tolerances) [simulations]; nan without
+    #: gradients
+    grad_cost: float = math.nan
+    #: (k, 4): evaluations, gradient evaluations, wall time [s] and best power [W] so far
+    trace: np.ndarray = field(repr=False, default=None)
+
+    @property
+    def sim_equivalents(self) -> float:
+        """Cost of the run in simulations: plain evaluations + ngrad x grad_cost."""
+        if self.ngrad == 0:
+            return float(self.nfev)
+        return float(self.nfev - self.ngrad + self.ngrad * self.grad_cost)
 
 
 class Objective:
@@ -71,7 +112,15 @@ class Objective:
         self.threads = threads or os.cpu_count() or 1
         self.nfev = 0
         self.nfail = 0
+        self.ngrad = 0
+        self.time_grad = 0.0
+        self.grad_times = []  # wall time of each successful gradient evaluation [s]
         self.best = (-math.inf, None)
+        self.t0 = time.perf_counter()
+        self.trace = []  # (nfev, ngrad, seconds since t0, best power)
+
+    def _record(self):
+        self.trace.append((self.nfev, self.ngrad, time.perf_counter() - self.t0, self.best[0]))
 
     def batch(self, X) -> np.ndarray:
         X = np.atleast_2d(np.asarray(X, float))
@@ -86,11 +135,195 @@ class Objective:
         i = int(np.nanargmax(p)) if np.any(np.isfinite(p)) else -1
         if i >= 0 and p[i] > self.best[0]:
             self.best = (float(p[i]), X[i].copy())
+        self._record()
         return p
+
+    def value_and_grad(self, x) -> tuple[float, np.ndarray]:
+        """Mean crank power [W] of design vector x and its gradient dP/dx [W per unit of each
+        design variable: per unit A, per cycle fraction of mu and sigma, per unit n, per unit
+        relative scale a and b, per unit ring exponent, per degree of phi] by CVODES forward
+        sensitivities (:func:`gradient`).  A failed simulation returns (FAILED, zeros)."""
+        x = np.asarray(x, float)
+        t = time.perf_counter()
+        try:
+            p, g = _gradient(self.rider, self.space, self.cadence_rpm, x, rtol=self.rtol,
+                             atol=self.atol, cycles=self.cycles, mode=self.mode,
+                             threads=min(2, self.threads), max_steps=GRADIENT_MAX_STEPS)
+        except (_core.IntegrationError, ValueError):
+            p, g = math.nan, None
+        dt = time.perf_counter() - t
+        self.time_grad += dt
+        self.nfev += 1
+        self.ngrad += 1
+        if not np.isfinite(p):
+            self.nfail += 1
+            self._record()
+            return FAILED, np.zeros(self.space.n)
+        self.grad_times.append(dt)
+        if p > self.best[0]:
+            self.best = (float(p), x.copy())
+        self._record()
+        return float(p), g
+
+    def sim_time(self, x, repeat: int = 3) -> float:
+        """Median wall time [s] of one plain simulation of x (not counted in nfev)."""
+        ring, exc = self.space.ring_params(x), self.space.exc_vector(x)
+        ts = []
+        for _ in range(repeat):
+            t = time.perf_counter()
+            _core.simulate_batch(self.rider.core, np.array([ring]), np.array([exc]),
+                                 self.cadence_rpm, threads=1, cycles=self.cycles, mode=self.mode,
+                                 rtol=self.rtol, atol=self.atol)
+            ts.append(time.perf_counter() - t)
+        return float(np.median(ts))
 
     def __call__(self, x) -> float:
         v = self.batch(np.asarray(x)[None, :])[0]
         return float(v) if np.isfinite(v) else FAILED
+
+
+def _gradient(rider, space, cadence_rpm, x, *, rtol, atol, cycles, mode, threads,
+              max_steps=200000):
+    """(power [W], dP/dx) of design vector x of `space` (chain rule in :func:`gradient`)."""
+    x = space.check(x)
+    exc = space.exc_vector(x)  # mu wrapped into [0, 1): d(wrapped)/dmu = 1
+    if space.free_ring:
+        a, b, n1, n2, phi_deg = x[N_EXC:N_EXC + 5]
+        raw, perimeter = (a, b, n1, n2, math.radians(phi_deg)), space.teeth * space.pitch
+    else:
+        raw, perimeter = space.fixed_ring().params, 0.0
+    info, g = _core.simulate_grad(rider.core, raw, exc, cadence_rpm, cycles=cycles, mode=mode,
+                                  rtol=rtol, atol=atol, perimeter=perimeter,
+                                  ring_grad=space.free_ring, threads=threads,
+                                  max_steps=max_steps)
+    if space.free_ring:
+        g = g.copy()
+        g[N_EXC + 4] *= math.pi / 180.0  # phi in degrees in x, radians in C
+    return float(sum(info["mean_power"])), g
+
+
+def gradient(rider: Rider, cadence_rpm: float, x, ring="free", *, rtol: float = GRADIENT_RTOL,
+             atol: float | None = None, cycles: int = 4, mode: str = "chainline",
+             threads: int = 2, max_steps: int = 200000) -> tuple[float, np.ndarray]:
+    """Mean crank power [W] of design vector ``x`` (:class:`chainopt.design.DesignSpace` of
+    ``ring``: ``"free"``, ``"circular"`` or a fixed :class:`Chainring`) and its gradient
+    dP/dx (same layout as x) [W per unit of each variable; per degree for ``ring.phi_deg``].
+
+    The gradient comes from CVODES forward sensitivities of the simulation (one integration of
+    the 40 or 45 sensitivity systems with the state); through the design mapping it includes the
+    perimeter normalization of free rings (only a/b matters: a dP/da + b dP/db = 0) and the
+    wrap of mu into [0, 1).  ``rtol``/``atol``: CVODE tolerances (atol defaults to rtol); the
+    gradient agrees with central differences of tightly integrated powers to ~1e-5 of its norm
+    at 1e-6 (``tests/test_sensitivity.py``).  ``threads``: 1 or 2 (the legs in parallel).
+    ``max_steps``: CVODE step limit per leg.  Raises ``chainopt._core.IntegrationError`` if the
+    simulation fails.
+    """
+    if not isinstance(rider, Rider):
+        raise TypeError(f"rider must be a chainopt.Rider, got {type(rider).__name__}")
+    cadence_rpm = V.real("cadence_rpm", cadence_rpm, lo=0, lo_open=True, hi=400.0)
+    rtol = V.real("rtol", rtol, lo=0, lo_open=True, hi=1.0)
+    atol = rtol if atol is None else V.real("atol", atol, lo=0, lo_open=True, hi=1.0)
+    threads = V.integer("threads", threads, lo=1, hi=2)
+    max_steps = V.integer("max_steps", max_steps, lo=10)
+    space = DesignSpace(ring=ring)
+    return _gradient(rider, space, cadence_rpm, np.asarray(x, float), rtol=rtol, atol=atol,
+                     cycles=cycles, mode=mode, threads=threads, max_steps=max_steps)
+
+
+def _nlopt_grad_run(alg, obj, x0, lo, hi, budget, hist, xtol_rel=1e-6, ftol_rel=1e-9):
+    """A gradient-based NLopt method in the unit box z = (x - lo) / (hi - lo), the objective
+    divided by s = 20 |dP/dz(x0)| (so the first steepest-ascent step, the scaled gradient, is
+    0.05 long: derived from the identity start Hessian of SLSQP and L-BFGS).  Returns
+    (x, message, success) as :func:`_nlopt_run`."""
+    import nlopt
+
+    w = hi - lo
+    x0 = np.clip(np.asarray(x0, float), lo, hi)
+    v0, g0 = obj.value_and_grad(x0)
+    hist.append((obj.nfev, obj.best[0]))
+    if budget <= 1 or v0 == FAILED:
+        return x0, "start point failed" if v0 == FAILED else "maxeval reached", False
+    gz0 = float(np.linalg.norm(g0 * w))
+    scale = 20.0 * gz0 if gz0 > 0 else 1.0
+    cache = {"z": (x0 - lo) / w, "v": v0, "g": g0}
+    nfev_end = obj.nfev - 1 + int(budget)  # a hard cap: NLopt's LBFGS may overrun maxeval
+    opt = nlopt.opt(getattr(nlopt, alg), len(x0))
+    opt.set_lower_bounds(np.zeros(len(x0)))
+    opt.set_upper_bounds(np.ones(len(x0)))
+    opt.set_maxeval(int(budget))  # the start evaluation is reused once, below
+    opt.set_xtol_rel(xtol_rel)
+    opt.set_ftol_rel(ftol_rel)
+
+    def f(z, grad):
+        z = np.asarray(z, float)
+        if cache["z"] is not None and np.array_equal(z, cache["z"]):
+            v, g = cache["v"], cache["g"]  # NLopt starts at x0, evaluated above
+            cache["z"] = None
+        else:
+            if obj.nfev >= nfev_end:
+                raise nlopt.ForcedStop("evaluation budget spent")
+            x = lo + np.clip(z, 0.0, 1.0) * w
+            if grad.size > 0:
+                v, g = obj.value_and_grad(x)
+            else:
+                v, g = obj(x), None
+            hist.append((obj.nfev, obj.best[0]))
+        if grad.size > 0:
+            grad[:] = g * w / scale
+        return v / scale
+
+    opt.set_max_objective(f)
+    try:
+        z = opt.optimize((x0 - lo) / w)
+        code = opt.last_optimize_result()
+        msg = {1: "success", 2: "stopval reached", 3: "ftol reached", 4: "xtol reached",
+               5: "maxeval reached", 6: "maxtime reached"}.get(code, "finished")
+        return lo + np.clip(z, 0, 1) * w, msg, code in (1, 2, 3, 4)
+    except nlopt.ForcedStop:
+        return None, "maxeval reached", False
+    except KeyboardInterrupt:
+        return None, "interrupted (Ctrl-C): best point so far", False
+    except nlopt.RoundoffLimited:
+        return None, "roundoff limited", True
+    except RuntimeError as exc:
+        return None, f"NLopt failure: {exc}", False
+
+
+def _multistart(alg, obj, space, x0, budget, seed, hist, ms_options):
+    """``alg`` from x0 and from ``starts - 1`` random points, x0 + N(0, spread (hi - lo))
+    clipped to the bounds (uniform in the bounds if spread is None), seeded; the starts share
+    the fraction ``screen`` of the budget evenly, then ``alg`` continues from the best point
+    found with the rest.  Returns (message, success)."""
+    opts = dict(MULTISTART)
+    opts.update(ms_options or {})
+    unknown = set(opts) - set(MULTISTART)
+    if unknown:
+        raise ValueError(f"unknown ms_options {sorted(unknown)}; known: {sorted(MULTISTART)}")
+    k = V.integer("ms_options['starts']", opts["starts"], lo=1)
+    screen = V.real("ms_options['screen']", opts["screen"], lo=0, lo_open=True, hi=1.0)
+    rng = np.random.default_rng(seed)
+    lo, hi = space.lower, space.upper
+    per = budget if k == 1 else max(2, int(budget * screen) // k)
+    msgs, ok = [], False
+    for j in range(k):
+        if j == 0:
+            xs = np.asarray(x0, float)
+        elif opts["spread"] is None:
+            xs = rng.uniform(lo, hi)
+        else:
+            xs = np.clip(x0 + rng.normal(0.0, float(opts["spread"]), len(x0)) * (hi - lo), lo, hi)
+        left = budget - obj.nfev
+        if left < 2:
+            break
+        _, m, s = _nlopt_grad_run(alg, obj, xs, lo, hi, min(per, left), hist)
+        msgs.append(m)
+        ok = ok or s
+    msg = f"{alg} x {len(msgs)} starts: " + ", ".join(msgs)
+    left = budget - obj.nfev
+    if k > 1 and left >= 2 and obj.best[1] is not None:
+        _, m, ok = _nlopt_grad_run(alg, obj, obj.best[1], lo, hi, left, hist)
+        msg += f"; from the best: {m}"
+    return msg, ok
 
 
 class _Progress:
@@ -192,9 +425,9 @@ def _run_sa(obj, space, x0, budget, seed, chains, sa_options, bar):
 
 def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str = "sa", *,
              seed: int = 0, max_evals: int = 5000, x0=None, chains: int | None = None,
-             threads: int | None = None, rtol: float = 1e-4, atol: float = 1e-4,
+             threads: int | None = None, rtol: float | None = None, atol: float | None = None,
              mode: str = "chainline", progress: bool | None = None, sa_options=None,
-             cycles: int = 4) -> OptResult:
+             cycles: int = 4, ms_options=None) -> OptResult:
     """Maximize the mean crank power of the analysed cycle over the excitation (and ring).
 
     ``ring``: ``"free"`` (the paper's 45 variables), ``"circular"`` or a fixed
@@ -202,10 +435,14 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str =
     ``x0``: start design vector (default: the default excitation on the circular ring).
     ``chains``: independent SA chains run in lockstep, evaluated in one batch call (default 2;
     the result does not depend on ``threads``).
-    ``rtol``/``atol``: CVODE tolerances of each evaluation (1e-4 keeps the mean power
-    within 8e-4 of a 1e-9 reference for circular and oval rings at 60-120 rpm, 1e-5 within 1e-4;
-    ``bench/bench_tolerance.py``).  Reproducible for a given seed and thread
-    count-independent (each point is simulated alone).  Ctrl-C returns the best point so far.
+    ``rtol``/``atol``: CVODE tolerances of each evaluation (default 1e-4, which keeps the mean
+    power within 8e-4 of a 1e-9 reference for circular and oval rings at 60-120 rpm, 1e-5
+    within 1e-4; ``bench/bench_tolerance.py``; gradient-based methods and stages default to
+    ``GRADIENT_RTOL``).  ``max_evals`` counts evaluations, with or without a gradient: see
+    ``OptResult.ngrad``, ``grad_cost`` and ``sim_equivalents`` for the cost of gradient-based
+    runs.  ``ms_options``: ``{"starts": k, "spread": s}`` of ``"multistart:..."``
+    (:data:`MULTISTART`).  Reproducible for a given seed and thread count-independent (each
+    point is simulated alone).  Ctrl-C returns the best point so far.
     """
     if not isinstance(rider, Rider):
         raise TypeError(f"rider must be a chainopt.Rider, got {type(rider).__name__}")
@@ -217,7 +454,18 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str =
     space = DesignSpace(ring=ring)
     x0 = space.circle_start() if x0 is None else space.check(np.asarray(x0, float))
     threads = threads or os.cpu_count() or 1
-    obj = Objective(rider, cadence_rpm, space, rtol=rtol, atol=atol, threads=threads, mode=mode,
+    parts = method.split(":")[1].split("+") if ":" in method else []
+    if m in NLOPT_GRADIENT:
+        parts = [m]
+    free_rtol = 1e-4 if rtol is None else V.real("rtol", rtol, lo=0, lo_open=True, hi=1.0)
+    grad_rtol = GRADIENT_RTOL if rtol is None else free_rtol
+    if atol is None:
+        free_atol, grad_atol = free_rtol, grad_rtol
+    else:
+        free_atol = grad_atol = V.real("atol", atol, lo=0, lo_open=True, hi=1.0)
+    only_grad = m in NLOPT_GRADIENT or m == "multistart"
+    obj = Objective(rider, cadence_rpm, space, rtol=grad_rtol if only_grad else free_rtol,
+                    atol=grad_atol if only_grad else free_atol, threads=threads, mode=mode,
                     cycles=cycles)
     if progress is None:
         progress = sys.stderr.isatty() or "ipykernel" in sys.modules
@@ -230,10 +478,9 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str =
         msg, success = res.message, res.converged
         hist = res.history
     elif m == "pipeline":
-        g, loc = (method.split(":")[1].split("+") if ":" in method
-                  else ("GN_CRS2_LM", "LN_BOBYQA"))
+        g, loc = parts if parts else ("GN_CRS2_LM", "LN_BOBYQA")
         V.choice("pipeline global method", g, NLOPT_GLOBAL + ("sa",))
-        V.choice("pipeline local method", loc, NLOPT_LOCAL)
+        V.choice("pipeline local method", loc, NLOPT_LOCAL + NLOPT_GRADIENT)
         gbudget = int(round(max_evals * _global_share(g)))
         if g == "sa":
             res = _run_sa(obj, space, x0, gbudget, seed, chains, sa_options, bar)
@@ -242,9 +489,25 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str =
         else:
             _, msg1, _ = _nlopt_run(g, obj, x0, space.lower, space.upper, gbudget, seed, hist)
         start = obj.best[1] if obj.best[1] is not None else x0
-        xl, msg2, ok = _nlopt_run(loc, obj, start, space.lower, space.upper,
-                                  max_evals - obj.nfev, seed, hist)
+        if loc in NLOPT_GRADIENT:
+            # the local stage re-evaluates its start at its own tolerances: the global stage's
+            # best value (a maximum over noisy evaluations) is not comparable with its values
+            obj.rtol, obj.atol = grad_rtol, grad_atol
+            global_best, obj.best = obj.best, (-math.inf, None)
+            xl, msg2, ok = _nlopt_grad_run(loc, obj, start, space.lower, space.upper,
+                                           max_evals - obj.nfev, hist)
+            if obj.best[1] is None:
+                obj.best = global_best
+        else:
+            xl, msg2, ok = _nlopt_run(loc, obj, start, space.lower, space.upper,
+                                      max_evals - obj.nfev, seed, hist)
         msg, success = f"{g}: {msg1}; {loc}: {msg2}", ok
+    elif m == "multistart":
+        alg = parts[0] if parts else "LD_SLSQP"
+        V.choice("multistart method", alg, NLOPT_GRADIENT)
+        msg, success = _multistart(alg, obj, space, x0, max_evals, seed, hist, ms_options)
+    elif m in NLOPT_GRADIENT:
+        _, msg, success = _nlopt_grad_run(m, obj, x0, space.lower, space.upper, max_evals, hist)
     else:
         _, msg, success = _nlopt_run(m, obj, x0, space.lower, space.upper, max_evals, seed, hist)
     bar.close()
@@ -254,7 +517,11 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str =
         raise RuntimeError(f"every one of the {obj.nfev} evaluations failed")
     exc, best_ring = space.decode(np.clip(xbest, space.lower, space.upper))
     h = np.array(hist if hist else [(obj.nfev, fbest)], float)
+    grad_cost = math.nan
+    if obj.grad_times:
+        grad_cost = float(np.median(obj.grad_times)) / obj.sim_time(xbest)
     return OptResult(ring=best_ring, excitation=exc, mean_crank_power=fbest, x=xbest,
                      nfev=obj.nfev, nfail=obj.nfail, message=msg, success=bool(success),
                      history=h, method=method, seed=seed, cadence_rpm=cadence_rpm,
-                     wall_time=wall, space=space)
+                     wall_time=wall, space=space, ngrad=obj.ngrad, grad_cost=grad_cost,
+                     trace=np.array(obj.trace, float).reshape(-1, 4))

@@ -140,8 +140,12 @@ double co_muscle_fv_inverse(double f);
 #define CO_TENDON_TOE 0.2
 double co_tendon_force(double lt_norm, double strain0, double *dft); /* f_T(l_T / l_TS) */
 double co_activation_rate(double u, double a, double tau_act, double tau_deact, double *dda);
+/* d(da/dt)/du of co_activation_rate [1/s] */
+double co_activation_rate_du(double u, double a, double tau_act, double tau_deact);
 /* eq. (1): A exp(-0.5 |d/sigma|^n), d = phase - mu wrapped into [-0.5, 0.5) */
 double co_excitation(const double p[4], double phase);
+/* eq. (1) and its partial derivatives du[4] with respect to (A, mu, sigma, n) */
+double co_excitation_grad(const double p[4], double phase, double du[4]);
 /* Passive joint moments on (hip, knee, ankle) generalized coordinates [N m]. */
 void co_passive_moments(int model, const double q[3], const double qd[3], double damping,
                         double M[3]);
@@ -174,6 +178,7 @@ typedef struct co_legout {
   double dft_dlm[CO_MAX_ACT];   /* d(tendon force)/d(normalized fiber length) [N] */
   double dlmd_da[CO_MAX_ACT], dlmd_dlm[CO_MAX_ACT]; /* d(dlm/dt)/da, d(dlm/dt)/dlm */
   double meff;                  /* effective inertia g' M g [kg m^2] */
+  double dpower_dQ[3];          /* d(crank_power)/d(generalized force Q) at fixed state [rad/s] */
   double knee_interseg[2];      /* intersegmental force on the shank at the knee, tibia frame */
   double knee_compression;      /* tibiofemoral contact force along the shank, + compressive [N] */
   double knee_shear;            /* tibiofemoral contact force across the shank, + anterior [N] */
@@ -262,6 +267,54 @@ typedef struct co_simresult {
  * nrec = cycles * samples_per_cycle + 1 at times k * period / samples_per_cycle. */
 int co_simulate(const co_model *m, const co_ring *ring, const co_simopts *opt, double *rec,
                 co_simresult *res, char *err, size_t errsz);
+
+/* ---------------------------------------------------------------------------------------------
+ * Forward sensitivities (CVODES, staggered corrector): the gradient of the mean crank power with
+ * respect to the excitation parameters (eq. 1) and the ring parameters (eq. 2).  The
+ * sensitivity right-hand side J(t, y) s + df/dp is assembled from the analytic muscle entries of
+ * the leg's Jacobian, difference columns in (beta, beta_dot) and in the crank inputs (theta,
+ * omega, alpha), the analytic derivatives of eq. (1) and the derivatives of the crank motion
+ * with respect to the ring parameters from perturbed crank tables (co_simulate.c).
+ * ------------------------------------------------------------------------------------------- */
+#define CO_NRING 5                    /* ring parameters (a, b, n1, n2, phi) */
+#define CO_NSENS (CO_NEXC + CO_NRING) /* largest number of sensitivity parameters */
+
+typedef struct co_sensopts {
+  int exc;          /* 1: gradient with respect to the CO_NEXC excitation parameters opt->exc */
+  int ring;         /* 1: with respect to the ring parameters (a, b, n1, n2, phi) */
+  double perimeter; /* > 0: the ring is normalized to this perimeter [m] (co_ring_normalize)
+                       before simulating, and so is every perturbed ring: a and b are then
+                       relative scale factors and their gradient includes the normalization
+                       (a dP/da + b dP/db = 0).  0: the ring is used as given (absolute a, b) */
+  int errcon;       /* 1: sensitivities take part in CVODES' local error test (more steps) */
+  int central;      /* 1: central instead of forward differences for f's columns in beta,
+                       beta_dot, theta, omega and alpha */
+  double ring_step; /* step of the perturbed crank tables: relative for a and b, absolute for
+                       n1, n2 and phi [rad]; 0 selects 1e-5 */
+  int threads;      /* 1 or 2: integrate the two legs on two threads (same results) */
+} co_sensopts;
+
+typedef struct co_sensresult {
+  int nexc, nring;               /* grad[0, nexc): excitation; grad[nexc, nexc + nring): ring */
+  double grad[CO_NSENS];         /* d(mean crank power, both legs)/dp [W per unit of p; phi in
+                                    rad] */
+  double leg_grad[2][CO_NSENS];  /* per leg */
+  int ring_stencil[CO_NRING];    /* crank-table difference used: 0 central, 1 backward, 2
+                                    forward (second order each) */
+  long nfsens[2];                /* sensitivity right-hand side calls */
+  long nevals[2];                /* leg evaluations (co_leg_eval) spent in them */
+  long nsens_errfails[2], nsens_niters[2], nsens_ncfails[2];
+} co_sensresult;
+
+/* co_simulate (samples_per_cycle treated as 0: no time series) plus the gradient of the mean
+ * crank power.  With sopt->perimeter > 0 the ring is normalized first and res->mean_power is
+ * the mean power of the normalized ring.  The sensitivities' corrector can shorten steps, so
+ * the power agrees with co_simulate's to the integration tolerance, not bit for bit; without
+ * sopt->errcon the sensitivities are not in the error test (their accuracy follows the
+ * state's step sequence: tests/test_sensitivity.py measures it). */
+int co_simulate_sens(const co_model *m, const co_ring *ring, const co_simopts *opt,
+                     const co_sensopts *sopt, co_simresult *res, co_sensresult *sres, char *err,
+                     size_t errsz);
 
 /* Mean crank power (both legs, analysed cycle) of n (ring, excitation) points on `nthreads`
  * threads.  rings: n x 5 (a, b, n1, n2, phi); excs: n x CO_NEXC; other options from `opt`

@@ -1,0 +1,179 @@
+"""Benchmark: the gradient of the mean crank power by CVODES forward sensitivities against one
+simulation, and gradient-based optimization against simulated annealing at 90 rpm (free ring,
+45 variables, from the default excitation on the circular ring).  Prints medians; no assertions.
+
+    python bench/bench_gradient.py [--repeat R] [--sa-evals N] [--grad-evals N] [--starts K]
+                                   [--methods M1,M2,...] [--seed S] [--fd-study]
+
+Part 1: wall time of one simulation and of one gradient evaluation (simulation + 45
+sensitivities) on the default design and on the paper's 90-rpm ring, one thread (and the
+gradient with its two legs on two threads); the ratio is the gradient's cost in simulations.
+
+Part 2: simulated annealing (``method="sa"``, ``--sa-evals`` evaluations at the default
+tolerance 1e-4), its best design re-simulated at rtol 1e-8 (the reference power P_SA: the best
+of many noisy evaluations is biased upwards); then each gradient-based method with
+``--grad-evals`` evaluations (each simulates and differentiates, at ``GRADIENT_RTOL``), and for
+every method the evaluations, simulation-equivalents and wall time until its best power first
+reached 99.8 % of P_SA, or by how much it missed; every final design is re-simulated at 1e-8.
+
+``--fd-study``: the difference steps of the reference in tests/test_sensitivity.py: central
+differences at rtol 1e-10 with steps 3e-3, 1e-3, 3e-4 and 1e-4 of each variable's range against
+the sensitivity gradient at 1e-9, for a few components (slow: ~100 simulations at 1e-10).
+"""
+import argparse
+import os
+import statistics
+import time
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+import chainopt  # noqa: E402
+from chainopt import _core  # noqa: E402
+from chainopt.design import DesignSpace  # noqa: E402
+from chainopt.optimize import GRADIENT_RTOL, NLOPT_GRADIENT, gradient, optimize  # noqa: E402
+
+RPM = 90.0
+TARGET = 0.998
+REF_RTOL = 1e-8
+
+
+def designs(space):
+    x = space.circle_start()
+    oval = x.copy()
+    oval[40:] = [1.29, 1.0, 1.0, 1.0, 91.8]
+    return {"default (circular)": x, "paper 90-rpm ring": oval}
+
+
+def sim_power(rider, space, x, rtol):
+    info, _ = _core.simulate(rider.core, space.ring_params(x), space.exc_vector(x), RPM,
+                             rtol=rtol, atol=rtol, samples_per_cycle=0)
+    return sum(info["mean_power"])
+
+
+def timed(fn, repeat):
+    walls = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        walls.append(time.perf_counter() - t0)
+    return statistics.median(walls)
+
+
+def part_timing(rider, space, repeat):
+    print(f"1. one simulation vs one gradient evaluation (90 rpm, 4 cycles, 45 variables), "
+          f"median of {repeat}")
+    for name, x in designs(space).items():
+        ts = {rt: timed(lambda: sim_power(rider, space, x, rt), repeat) for rt in (1e-4, 1e-6)}
+        for rt in (1e-4, GRADIENT_RTOL):
+            tg1 = timed(lambda: gradient(rider, RPM, x, rtol=rt, threads=1), repeat)
+            tg2 = timed(lambda: gradient(rider, RPM, x, rtol=rt, threads=2), repeat)
+            sim = ts.get(rt) or timed(lambda: sim_power(rider, space, x, rt), repeat)
+            print(f"  {name:20s} rtol {rt:5.0e}: simulation {1e3 * sim:7.1f} ms; gradient "
+                  f"{1e3 * tg1:7.1f} ms on 1 thread = {tg1 / sim:5.1f} simulations "
+                  f"({1e3 * tg2:7.1f} ms with the legs on 2 threads)")
+    print("  (central differences would cost 90 simulations, forward differences 45)")
+
+
+def reach(r, target):
+    """(nfev, ngrad, sim-equivalents, wall) when r.trace first reached target, or None."""
+    tr = r.trace
+    hit = np.flatnonzero(tr[:, 3] >= target)
+    if hit.size == 0:
+        return None
+    nfev, ngrad, wall, _ = tr[hit[0]]
+    cost = r.grad_cost if r.ngrad else 0.0
+    return int(nfev), int(ngrad), (nfev - ngrad) + ngrad * cost, wall
+
+
+def part_optimize(rider, space, args):
+    print(f"\n2. 90 rpm, free ring: simulated annealing ({args.sa_evals} evaluations) vs "
+          f"gradient-based methods ({args.grad_evals} evaluations each)")
+    sa = optimize(rider, RPM, ring="free", method="sa", max_evals=args.sa_evals, seed=args.seed,
+                  progress=False)
+    p_sa = sim_power(rider, space, sa.x, REF_RTOL)
+    target = TARGET * p_sa
+    print(f"  sa: best {sa.mean_crank_power:.2f} W at rtol 1e-4, {p_sa:.2f} W re-simulated at "
+          f"{REF_RTOL:g} (= P_SA); {sa.nfev} evaluations, {sa.wall_time:.0f} s")
+    own = reach(sa, TARGET * sa.mean_crank_power)
+    if own:
+        print(f"      within 0.2 % of its own best after {own[0]} evaluations, {own[3]:.0f} s")
+    rate = sa.nfev / sa.wall_time  # SA's evaluations per second (its chains on all cores)
+    print(f"  target: {100 * TARGET:.1f} % of P_SA = {target:.2f} W; wall times below are also "
+          f"given as SA evaluations at SA's rate in this run ({rate:.1f}/s)")
+    rows = []
+    for method in args.methods:
+        r = optimize(rider, RPM, ring="free", method=method, max_evals=args.grad_evals,
+                     seed=args.seed, progress=False, ms_options={"starts": args.starts})
+        p_ref = sim_power(rider, space, r.x, REF_RTOL)
+        hit = reach(r, target)
+        if hit:
+            how = (f"reached after {hit[0]} evaluations ({hit[1]} gradients, "
+                   f"{hit[2]:.0f} simulation-equivalents at rtol {GRADIENT_RTOL:g}), "
+                   f"{hit[3]:.0f} s = {hit[3] * rate:.0f} SA evaluations")
+        else:
+            how = f"missed by {100 * (1 - p_ref / target):.2f} %"
+        rows.append((method, r, p_ref, how))
+        print(f"  {method}: best {p_ref:.2f} W ({100 * (p_ref / p_sa - 1):+.2f} % vs P_SA); "
+              f"{r.nfev} evaluations, {r.ngrad} gradients at {r.grad_cost:.1f} simulations "
+              f"each = {r.sim_equivalents:.0f} simulation-equivalents, {r.wall_time:.0f} s; "
+              f"target {how}; {r.message}")
+    print(f"  for comparison sa: {sa.nfev} simulations, {sa.wall_time:.0f} s")
+    return rows
+
+
+def part_fd_study(rider, space):
+    print("\n3. difference steps of the reference (rtol 1e-10) vs the sensitivity gradient "
+          "(1e-9); error relative to the scaled gradient norm (tests/test_sensitivity.py)")
+    w = space.upper - space.lower
+    comps = (13, 21, 22, 40, 42, 44)
+    for name, x in designs(space).items():
+        _, g = gradient(rider, RPM, x, rtol=1e-9)
+        nrm = np.linalg.norm(g * w)
+        for step in (3e-3, 1e-3, 3e-4, 1e-4):
+            X = []
+            for k in comps:
+                for o in (1, -1):
+                    xx = x.copy()
+                    xx[k] += o * step * w[k]
+                    X.append(xx)
+            X = np.array(X)
+            p, st = _core.simulate_batch(rider.core, np.array([space.ring_params(v) for v in X]),
+                                         np.array([space.exc_vector(v) for v in X]), RPM,
+                                         threads=2, rtol=1e-10, atol=1e-10)
+            d = (p[0::2] - p[1::2]) / (2 * step * w[list(comps)])
+            e = np.abs(d - g[list(comps)]) * w[list(comps)] / nrm
+            print(f"  {name:20s} step {step:6.0e}: worst {e.max():.1e} "
+                  f"({space.names[comps[int(e.argmax())]]})")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--sa-evals", type=int, default=3000)
+    ap.add_argument("--grad-evals", type=int, default=150)
+    ap.add_argument("--starts", type=int, default=3, help="starts of multistart methods")
+    ap.add_argument("--methods", default="LD_SLSQP,LD_MMA,LD_LBFGS,multistart:LD_SLSQP",
+                    help="comma-separated gradient-based methods")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--fd-study", action="store_true")
+    ap.add_argument("--skip-timing", action="store_true")
+    args = ap.parse_args()
+    args.methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    for m in args.methods:
+        base = m.split(":")[-1].split("+")[-1]
+        if base not in NLOPT_GRADIENT:
+            ap.error(f"{m} is not a gradient-based method ({', '.join(NLOPT_GRADIENT)})")
+    rider = chainopt.Rider.default()
+    space = DesignSpace("free")
+    print(f"chainopt gradient benchmark: {os.cpu_count()} CPUs; wall times depend on the load")
+    if not args.skip_timing:
+        part_timing(rider, space, args.repeat)
+    part_optimize(rider, space, args)
+    if args.fd_study:
+        part_fd_study(rider, space)
+
+
+if __name__ == "__main__":
+    main()
