@@ -25,7 +25,7 @@ from .simulate import (ChainoptError, ChainoptWarning, EnergyAccount, Integratio
                        SimResult, simulate)
 from .design import DesignSpace
 from ._checkpoint import CheckpointError
-from .optimize import OptResult, optimize
+from .optimize import OptResult, gradient, optimize
 from . import study
 from . import parallel
 from . import export, rings
@@ -46,6 +46,7 @@ __all__ = [
     "simulate",
     "DesignSpace",
     "OptResult",
+    "gradient",
     "optimize",
     "CHAIN_PITCH",
     "REFERENCE_TEETH",

@@ -3,13 +3,30 @@
 
 Methods: ``"sa"`` (Goffe et al. 1994 simulated annealing, the paper's; :mod:`chainopt.anneal`);
 NLopt's algorithms by name -- global ``GN_CRS2_LM``, ``GN_ISRES``, ``GN_ESCH``, ``GN_DIRECT_L``,
-``G_MLSL_LDS`` (with an LN_BOBYQA local optimizer), local ``LN_BOBYQA``, ``LN_SBPLX``,
-``LN_COBYLA``; and ``"pipeline"`` (a global NLopt method, then a local one from its best point;
+``G_MLSL_LDS`` (with an LN_BOBYQA local optimizer), local derivative-free ``LN_BOBYQA``,
+``LN_SBPLX``, ``LN_COBYLA``, local gradient-based ``LD_SLSQP``, ``LD_MMA``, ``LD_LBFGS``; and
+``"pipeline"`` (a global NLopt method, then a local one from its best point;
 ``method="pipeline:GN_CRS2_LM+LN_BOBYQA"`` chooses them; ``"pipeline:sa+LN_BOBYQA"`` polishes
-an annealing result locally with the last 20 % of the budget).  Every objective evaluation is one call
-into C that releases the GIL; SA evaluates its independent chains in one batch call on several
-threads.  A failed simulation scores as infeasible (it is counted in ``nfail``, never aborts the
-run and never becomes the result).
+an annealing result locally with the last 20 % of the budget, ``"pipeline:sa+LD_SLSQP"`` with a
+gradient method); ``"multistart:LD_SLSQP"`` (any LD method) runs the gradient method briefly
+from ``x0`` and from random perturbations of it, then continues from the best point found
+(``ms_options``, :data:`MULTISTART`).  Every objective evaluation is one call into C that
+releases the GIL; SA evaluates its independent chains in one batch call on several threads.  A
+failed simulation scores as infeasible (it is counted in ``nfail``, never aborts the run and
+never becomes the result).
+
+Gradient-based methods take the gradient of the mean crank power from CVODES forward
+sensitivities (:func:`gradient`, ``chainopt._core.simulate_grad``) whenever NLopt asks for it
+(SLSQP's line search asks for values only); an evaluation with the gradient costs about as much
+wall time as ``grad_cost`` simulations (:class:`OptResult`; ``bench/bench_gradient.py``).
+They run in the unit box z = (x - lower) / (upper - lower) with the objective scaled so that
+the first steepest-ascent step is 5 % of the box (the start Hessian of SLSQP and L-BFGS is the
+identity), and by default at CVODE tolerances of ``GRADIENT_RTOL``: at looser tolerances the
+mean power scatters between neighbouring designs (the step sequence changes; along a line of
+designs by 5e-3 of the power about a smooth curve at 1e-4, 1e-4 at 1e-5, 2e-5 at 1e-6), which
+a line search cannot follow.  The convexity of the ring (:func:`chainopt.concavity`,
+exponents <= 2) holds by the design bounds (:mod:`chainopt.design`), which every NLopt method
+respects.
 
 Checkpoints (``optimize(..., checkpoint=path)``): a long run saves its complete state to a file
 at most every ``checkpoint_every`` seconds, atomically, and ``resume=True`` continues a killed
@@ -32,16 +49,29 @@ from . import _core
 from . import _validate as V
 from .anneal import anneal
 from .chainring import Chainring
-from .design import DesignSpace
+from .design import N_EXC, DesignSpace
 from .excitation import Excitation
 from .rider import Rider
 
 NLOPT_GLOBAL = ("GN_CRS2_LM", "GN_ISRES", "GN_ESCH", "GN_DIRECT_L", "G_MLSL_LDS")
 NLOPT_LOCAL = ("LN_BOBYQA", "LN_SBPLX", "LN_COBYLA")
-METHODS = ("sa", "pipeline") + NLOPT_GLOBAL + NLOPT_LOCAL
+NLOPT_GRADIENT = ("LD_SLSQP", "LD_MMA", "LD_LBFGS")
+METHODS = ("sa", "pipeline", "multistart") + NLOPT_GLOBAL + NLOPT_LOCAL + NLOPT_GRADIENT
 #: score of a point whose simulation failed [W]
 FAILED = -1.0e4
 _INTERRUPTED = "interrupted (Ctrl-C): best point so far"
+#: CVODE rtol = atol of derivative-free methods unless given (``bench/bench_tolerance.py``)
+DEFAULT_RTOL = 1e-5
+#: CVODE rtol = atol of gradient-based methods (and of :func:`gradient`) unless given
+GRADIENT_RTOL = 1e-6
+#: CVODE step limit per leg of the optimizers' gradient evaluations: ~15 times the steps of a
+#: normal one at GRADIENT_RTOL (~1200 per leg), so that a design whose dynamics turn very stiff
+#: fails in seconds instead of integrating 45 sensitivities over 200 000 tiny steps
+GRADIENT_MAX_STEPS = 20000
+#: multistart defaults: starts; the standard deviation of the start perturbations as a fraction
+#: of each variable's range (None: uniformly random starts); the share of the budget spent on
+#: the starts (evenly) before the best point found is polished with the rest
+MULTISTART = {"starts": 4, "spread": 0.1, "screen": 0.5}
 
 
 @dataclass(frozen=True)
@@ -52,7 +82,8 @@ class OptResult:
     objective's own value ``objective_power`` can be optimistic), the design vector ``x``,
     ``nfev`` evaluations (``nfail`` of them failed), ``message``, ``success``, ``history`` (array
     (k, 2) of evaluations and best objective value), ``method``, ``seed``, ``cadence_rpm``,
-    ``wall_time`` [s]."""
+    ``wall_time`` [s]; for gradient-based methods ``ngrad``, ``grad_cost``, ``trace`` and
+    ``sim_equivalents``."""
 
     ring: Chainring
     excitation: Excitation
@@ -70,6 +101,21 @@ class OptResult:
     space: DesignSpace = field(repr=False, default=None)
     objective_power: float = math.nan
     interrupted: bool = False
+    #: evaluations that also computed the gradient (gradient-based methods)
+    ngrad: int = 0
+    #: median wall time of this run's (successful) gradient evaluations / that of one simulation
+    #: at the result (timed after the run at the same tolerances) [simulations]; nan without
+    #: gradients
+    grad_cost: float = math.nan
+    #: (k, 4): evaluations, gradient evaluations, wall time [s] and best power [W] so far
+    trace: np.ndarray = field(repr=False, default=None)
+
+    @property
+    def sim_equivalents(self) -> float:
+        """Cost of the run in simulations: plain evaluations + ngrad x grad_cost."""
+        if self.ngrad == 0:
+            return float(self.nfev)
+        return float(self.nfev - self.ngrad + self.ngrad * self.grad_cost)
 
 
 class Objective:
@@ -89,9 +135,23 @@ class Objective:
         self._shared_ring = fixed.params if fixed is not None and fixed.support else None
         self.nfev = 0
         self.nfail = 0
+        self.ngrad = 0
+        self.time_grad = 0.0
+        self.grad_times = []  # wall time of each successful gradient evaluation [s]
         self.best = (-math.inf, None)
+        self.t0 = time.perf_counter()
+        self.trace = []  # (nfev, ngrad, seconds since t0, best power)
         self.log = None  # [digest of x, power, failed] per evaluation while recording
         self._replay = collections.deque()
+
+    def _record(self):
+        self.trace.append((self.nfev, self.ngrad, time.perf_counter() - self.t0, self.best[0]))
+
+    def _rings(self, X):
+        """The rings argument of a batch call for the points X."""
+        if self._shared_ring is not None:
+            return self._shared_ring
+        return np.array([self.space.ring_params(x) for x in X])
 
     # ---- counters and the evaluation log (checkpoints)
     def state(self) -> dict:
@@ -134,10 +194,7 @@ class Objective:
         if self._replay:
             p, st = self._replayed(X)
         else:
-            if self._shared_ring is not None:
-                rings = self._shared_ring
-            else:
-                rings = np.array([self.space.ring_params(x) for x in X])
+            rings = self._rings(X)
             excs = np.array([self.space.exc_vector(x) for x in X])
             p, st = _core.simulate_batch(self.rider.core, rings, excs, self.cadence_rpm,
                                          threads=self.threads, cycles=self.cycles,
@@ -151,11 +208,200 @@ class Objective:
         i = int(np.nanargmax(p)) if np.any(np.isfinite(p)) else -1
         if i >= 0 and p[i] > self.best[0]:
             self.best = (float(p[i]), X[i].copy())
+        self._record()
         return p
 
     def __call__(self, x) -> float:
         v = self.batch(np.asarray(x)[None, :])[0]
         return float(v) if np.isfinite(v) else FAILED
+
+    def value_and_grad(self, x) -> tuple[float, np.ndarray]:
+        """Mean crank power [W] of design vector x and its gradient dP/dx [W per unit of each
+        design variable: per unit A, per cycle fraction of mu and sigma, per unit n, per unit
+        relative scale a and b, per unit ring exponent, per degree of phi] by CVODES forward
+        sensitivities (:func:`gradient`).  A failed simulation returns (FAILED, zeros)."""
+        x = np.asarray(x, float)
+        t = time.perf_counter()
+        try:
+            p, g = _gradient(self.rider, self.space, self.cadence_rpm, x, rtol=self.rtol,
+                             atol=self.atol, cycles=self.cycles, mode=self.mode,
+                             threads=min(2, self.threads), max_steps=GRADIENT_MAX_STEPS)
+        except (_core.IntegrationError, ValueError):
+            p, g = math.nan, None
+        dt = time.perf_counter() - t
+        self.time_grad += dt
+        self.nfev += 1
+        self.ngrad += 1
+        if not np.isfinite(p):
+            self.nfail += 1
+            self._record()
+            return FAILED, np.zeros(self.space.n)
+        self.grad_times.append(dt)
+        if p > self.best[0]:
+            self.best = (float(p), x.copy())
+        self._record()
+        return float(p), g
+
+    def sim_time(self, x, repeat: int = 3) -> float:
+        """Median wall time [s] of one plain simulation of x (not counted in nfev)."""
+        rings, exc = self._rings([x]), self.space.exc_vector(x)
+        ts = []
+        for _ in range(repeat):
+            t = time.perf_counter()
+            _core.simulate_batch(self.rider.core, rings, np.array([exc]),
+                                 self.cadence_rpm, threads=1, cycles=self.cycles, mode=self.mode,
+                                 rtol=self.rtol, atol=self.atol)
+            ts.append(time.perf_counter() - t)
+        return float(np.median(ts))
+
+    def __call__(self, x) -> float:
+        v = self.batch(np.asarray(x)[None, :])[0]
+        return float(v) if np.isfinite(v) else FAILED
+
+
+def _gradient(rider, space, cadence_rpm, x, *, rtol, atol, cycles, mode, threads,
+              max_steps=200000):
+    """(power [W], dP/dx) of design vector x of `space` (chain rule in :func:`gradient`)."""
+    x = space.check(x)
+    exc = space.exc_vector(x)  # mu wrapped into [0, 1): d(wrapped)/dmu = 1
+    if space.free_ring:
+        a, b, n1, n2, phi_deg = x[N_EXC:N_EXC + 5]
+        raw, perimeter = (a, b, n1, n2, math.radians(phi_deg)), space.teeth * space.pitch
+    else:
+        raw, perimeter = space.fixed_ring().params, 0.0
+    info, g = _core.simulate_grad(rider.core, raw, exc, cadence_rpm, cycles=cycles, mode=mode,
+                                  rtol=rtol, atol=atol, perimeter=perimeter,
+                                  ring_grad=space.free_ring, threads=threads,
+                                  max_steps=max_steps)
+    if space.free_ring:
+        g = g.copy()
+        g[N_EXC + 4] *= math.pi / 180.0  # phi in degrees in x, radians in C
+    return float(sum(info["mean_power"])), g
+
+
+def gradient(rider: Rider, cadence_rpm: float, x, ring="free", *, rtol: float = GRADIENT_RTOL,
+             atol: float | None = None, cycles: int = 4, mode: str = "chainline",
+             threads: int = 2, max_steps: int = 200000) -> tuple[float, np.ndarray]:
+    """Mean crank power [W] of design vector ``x`` (:class:`chainopt.design.DesignSpace` of
+    ``ring``: ``"free"``, ``"circular"`` or a fixed :class:`Chainring`) and its gradient
+    dP/dx (same layout as x) [W per unit of each variable; per degree for ``ring.phi_deg``].
+
+    The gradient comes from CVODES forward sensitivities of the simulation (one integration of
+    the 40 or 45 sensitivity systems with the state); through the design mapping it includes the
+    perimeter normalization of free rings (only a/b matters: a dP/da + b dP/db = 0) and the
+    wrap of mu into [0, 1).  ``rtol``/``atol``: CVODE tolerances (atol defaults to rtol); the
+    gradient agrees with central differences of tightly integrated powers to ~1e-5 of its norm
+    at 1e-6 (``tests/test_sensitivity.py``).  ``threads``: 1 or 2 (the legs in parallel).
+    ``max_steps``: CVODE step limit per leg.  Raises ``chainopt._core.IntegrationError`` if the
+    simulation fails.
+    """
+    if not isinstance(rider, Rider):
+        raise TypeError(f"rider must be a chainopt.Rider, got {type(rider).__name__}")
+    cadence_rpm = V.real("cadence_rpm", cadence_rpm, lo=0, lo_open=True, hi=400.0)
+    rtol = V.real("rtol", rtol, lo=0, lo_open=True, hi=1.0)
+    atol = rtol if atol is None else V.real("atol", atol, lo=0, lo_open=True, hi=1.0)
+    threads = V.integer("threads", threads, lo=1, hi=2)
+    max_steps = V.integer("max_steps", max_steps, lo=10)
+    space = DesignSpace(ring=ring)
+    return _gradient(rider, space, cadence_rpm, np.asarray(x, float), rtol=rtol, atol=atol,
+                     cycles=cycles, mode=mode, threads=threads, max_steps=max_steps)
+
+
+def _nlopt_grad_run(alg, obj, x0, lo, hi, budget, hist, xtol_rel=1e-6, ftol_rel=1e-9):
+    """A gradient-based NLopt method in the unit box z = (x - lo) / (hi - lo), the objective
+    divided by s = 20 |dP/dz(x0)| (so the first steepest-ascent step, the scaled gradient, is
+    0.05 long: derived from the identity start Hessian of SLSQP and L-BFGS).  Returns
+    (x, message, success) as :func:`_nlopt_run`."""
+    import nlopt
+
+    w = hi - lo
+    x0 = np.clip(np.asarray(x0, float), lo, hi)
+    v0, g0 = obj.value_and_grad(x0)
+    hist.append((obj.nfev, obj.best[0]))
+    if budget <= 1 or v0 == FAILED:
+        return x0, "start point failed" if v0 == FAILED else "maxeval reached", False
+    gz0 = float(np.linalg.norm(g0 * w))
+    scale = 20.0 * gz0 if gz0 > 0 else 1.0
+    cache = {"z": (x0 - lo) / w, "v": v0, "g": g0}
+    nfev_end = obj.nfev - 1 + int(budget)  # a hard cap: NLopt's LBFGS may overrun maxeval
+    opt = nlopt.opt(getattr(nlopt, alg), len(x0))
+    opt.set_lower_bounds(np.zeros(len(x0)))
+    opt.set_upper_bounds(np.ones(len(x0)))
+    opt.set_maxeval(int(budget))  # the start evaluation is reused once, below
+    opt.set_xtol_rel(xtol_rel)
+    opt.set_ftol_rel(ftol_rel)
+
+    def f(z, grad):
+        z = np.asarray(z, float)
+        if cache["z"] is not None and np.array_equal(z, cache["z"]):
+            v, g = cache["v"], cache["g"]  # NLopt starts at x0, evaluated above
+            cache["z"] = None
+        else:
+            if obj.nfev >= nfev_end:
+                raise nlopt.ForcedStop("evaluation budget spent")
+            x = lo + np.clip(z, 0.0, 1.0) * w
+            if grad.size > 0:
+                v, g = obj.value_and_grad(x)
+            else:
+                v, g = obj(x), None
+            hist.append((obj.nfev, obj.best[0]))
+        if grad.size > 0:
+            grad[:] = g * w / scale
+        return v / scale
+
+    opt.set_max_objective(f)
+    try:
+        z = opt.optimize((x0 - lo) / w)
+        code = opt.last_optimize_result()
+        msg = {1: "success", 2: "stopval reached", 3: "ftol reached", 4: "xtol reached",
+               5: "maxeval reached", 6: "maxtime reached"}.get(code, "finished")
+        return lo + np.clip(z, 0, 1) * w, msg, code in (1, 2, 3, 4)
+    except nlopt.ForcedStop:
+        return None, "maxeval reached", False
+    except KeyboardInterrupt:
+        return None, _INTERRUPTED, False
+    except nlopt.RoundoffLimited:
+        return None, "roundoff limited", True
+    except RuntimeError as exc:
+        return None, f"NLopt failure: {exc}", False
+
+
+def _multistart(alg, obj, space, x0, budget, seed, hist, ms_options):
+    """``alg`` from x0 and from ``starts - 1`` random points, x0 + N(0, spread (hi - lo))
+    clipped to the bounds (uniform in the bounds if spread is None), seeded; the starts share
+    the fraction ``screen`` of the budget evenly, then ``alg`` continues from the best point
+    found with the rest.  Returns (message, success)."""
+    opts = dict(MULTISTART)
+    opts.update(ms_options or {})
+    unknown = set(opts) - set(MULTISTART)
+    if unknown:
+        raise ValueError(f"unknown ms_options {sorted(unknown)}; known: {sorted(MULTISTART)}")
+    k = V.integer("ms_options['starts']", opts["starts"], lo=1)
+    screen = V.real("ms_options['screen']", opts["screen"], lo=0, lo_open=True, hi=1.0)
+    rng = np.random.default_rng(seed)
+    lo, hi = space.lower, space.upper
+    per = budget if k == 1 else max(2, int(budget * screen) // k)
+    msgs, ok = [], False
+    for j in range(k):
+        if j == 0:
+            xs = np.asarray(x0, float)
+        elif opts["spread"] is None:
+            xs = rng.uniform(lo, hi)
+        else:
+            xs = np.clip(x0 + rng.normal(0.0, float(opts["spread"]), len(x0)) * (hi - lo), lo, hi)
+        left = budget - obj.nfev
+        if left < 2:
+            break
+        _, m, s = _nlopt_grad_run(alg, obj, xs, lo, hi, min(per, left), hist)
+        msgs.append(m)
+        ok = ok or s
+    msg = f"{alg} x {len(msgs)} starts: " + ", ".join(msgs)
+    left = budget - obj.nfev
+    if k > 1 and left >= 2 and obj.best[1] is not None:
+        _, m, ok = _nlopt_grad_run(alg, obj, obj.best[1], lo, hi, left, hist)
+        msg += f"; from the best: {m}"
+    return msg, ok
+
 
 
 class _Progress:
@@ -375,10 +621,10 @@ def _settings(rider, cadence_rpm, ring, method, seed, max_evals, x0, chains, rto
 
 def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str = "sa", *,
              seed: int = 0, max_evals: int = 5000, x0=None, chains: int | None = None,
-             threads: int | None = None, rtol: float = 1e-5, atol: float = 1e-5,
+             threads: int | None = None, rtol: float | None = None, atol: float | None = None,
              mode: str = "chainline", progress: bool | None = None, sa_options=None,
              cycles: int = 4, checkpoint=None, checkpoint_every: float = 30.0,
-             resume: bool = False) -> OptResult:
+             resume: bool = False, ms_options=None) -> OptResult:
     """Maximize the mean crank power of the analysed cycle over the excitation (and ring).
 
     ``ring``: ``"free"`` (the paper's 45 variables), ``"circular"`` or a fixed
@@ -388,10 +634,15 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str =
     ``x0``: start design vector (default: the default excitation on the circular ring).
     ``chains``: independent SA chains run in lockstep, evaluated in one batch call (default 2;
     the result does not depend on ``threads``).
-    ``rtol``/``atol``: CVODE tolerances of each evaluation (1e-5 keeps the mean power
-    within 1e-4 of a 1e-9 reference for circular and oval rings at 60-120 rpm,
-    ``bench/bench_tolerance.py``; at 1e-4 the annealing found points whose power was 2-3 %
-    above their true value: it optimizes the integration error).  Reproducible for a given seed and thread
+    ``rtol``/``atol``: CVODE tolerances of each evaluation (default :data:`DEFAULT_RTOL` =
+    1e-5, which keeps the mean power within 1e-4 of a 1e-9 reference for circular and oval
+    rings at 60-120 rpm, ``bench/bench_tolerance.py``; at 1e-4 the annealing found points whose
+    power was 2-3 % above their true value: it optimizes the integration error; gradient-based
+    methods and stages default to :data:`GRADIENT_RTOL`; atol defaults to rtol).
+    ``max_evals`` counts evaluations, with or without a gradient: see ``OptResult.ngrad``,
+    ``grad_cost`` and ``sim_equivalents`` for the cost of gradient-based runs.
+    ``ms_options``: ``{"starts": k, "spread": s, "screen": f}`` of ``"multistart:..."``
+    (:data:`MULTISTART`).  Reproducible for a given seed and thread
     count-independent (each point is simulated alone).  Ctrl-C returns the best point so far
     (in a pipeline it also skips the later stages).  ``sa_options``: simulated-annealing
     settings, a dict with keys from :data:`SA_OPTIONS` (``ns``, ``nt``, ``neps`` >= 1;
@@ -420,7 +671,8 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str =
     run's steps without simulating, then continues.  If the replayed run asks for a different
     point (e.g. another NLopt version), :class:`chainopt.CheckpointError` is raised instead
     of continuing a different run.  Ctrl-C does not write a checkpoint: the last periodic
-    one stays resumable.
+    one stays resumable.  Gradient-based methods and stages (``LD_*``, ``"multistart"``,
+    ``"pipeline:...+LD_..."``) do not checkpoint: ``checkpoint`` with them is a ValueError.
     """
     if not isinstance(rider, Rider):
         raise TypeError(f"rider must be a chainopt.Rider, got {type(rider).__name__}")
@@ -432,23 +684,40 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str =
                         f"(optionally 'pipeline:GLOBAL+LOCAL'), got {method!r}")
     m = method.split(":")[0]
     V.choice("method", m, METHODS)
+    uses_grad = m in NLOPT_GRADIENT
     if m == "pipeline":
         stages = method.split(":")[1].split("+") if ":" in method else ["GN_CRS2_LM",
                                                                           "LN_BOBYQA"]
         if len(stages) != 2 or ":" in method[len("pipeline:"):]:
             raise ValueError(f"method must be 'pipeline' or 'pipeline:GLOBAL+LOCAL' (GLOBAL one "
                              f"of {', '.join(NLOPT_GLOBAL + ('sa',))}; LOCAL one of "
-                             f"{', '.join(NLOPT_LOCAL)}), got {method!r}")
+                             f"{', '.join(NLOPT_LOCAL + NLOPT_GRADIENT)}), got {method!r}")
         V.choice("pipeline global method", stages[0], NLOPT_GLOBAL + ("sa",))
-        V.choice("pipeline local method", stages[1], NLOPT_LOCAL)
+        V.choice("pipeline local method", stages[1], NLOPT_LOCAL + NLOPT_GRADIENT)
+        uses_grad = stages[1] in NLOPT_GRADIENT
+    elif m == "multistart":
+        ms_alg = method.split(":", 1)[1] if ":" in method else "LD_SLSQP"
+        V.choice("multistart method", ms_alg, NLOPT_GRADIENT)
+        uses_grad = True
     elif ":" in method:
         raise ValueError(f"method {m!r} takes no ':' options, got {method!r}")
+    if ms_options is not None and not isinstance(ms_options, dict):
+        raise TypeError(f"ms_options must be a dict or None, got {ms_options!r}")
     if chains is not None:
         chains = V.integer("chains", chains, lo=1, hi=1024)
     if threads is not None:
         threads = V.integer("threads", threads, lo=1, hi=256)
-    rtol = V.real("rtol", rtol, lo=0, lo_open=True, hi=1.0, hi_open=True)
-    atol = V.real("atol", atol, lo=0, lo_open=True, hi=1.0, hi_open=True)
+    # the derivative-free tolerances, and those of the gradient-based methods and stages
+    if rtol is None:
+        free_rtol, grad_rtol = DEFAULT_RTOL, GRADIENT_RTOL
+    else:
+        free_rtol = grad_rtol = V.real("rtol", rtol, lo=0, lo_open=True, hi=1.0, hi_open=True)
+    if atol is None:
+        free_atol, grad_atol = free_rtol, grad_rtol
+    else:
+        free_atol = grad_atol = V.real("atol", atol, lo=0, lo_open=True, hi=1.0, hi_open=True)
+    only_grad = m in NLOPT_GRADIENT or m == "multistart"
+    rtol, atol = (grad_rtol, grad_atol) if only_grad else (free_rtol, free_atol)
     V.choice("mode", mode, ("chainline", "paper"))
     cycles = V.integer("cycles", cycles, lo=1, hi=1000)
     if progress is not None:
@@ -461,6 +730,9 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str =
         raise TypeError(f"resume must be True or False, got {resume!r}")
     if resume and checkpoint is None:
         raise ValueError("resume=True needs checkpoint=<path of the checkpoint file>")
+    if checkpoint is not None and uses_grad:
+        raise ValueError(f"method {method!r} uses gradients, whose runs do not checkpoint: "
+                         "pass checkpoint=None")
     space = DesignSpace(ring=ring)
     x0 = space.circle_start() if x0 is None else space.check(x0, "x0")
     if sa_options and sa_options.get("vm") is not None and \
@@ -515,10 +787,27 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str =
             msg, success = f"{g}: {msg1}; {loc} skipped", False
         else:
             start = obj.best[1] if obj.best[1] is not None else x0
-            xl, msg2, ok = _nlopt_run(loc, obj, start, space.lower, space.upper,
-                                      max_evals - obj.nfev, seed, hist, after_eval=after)
+            if loc in NLOPT_GRADIENT:
+                # the local stage re-evaluates its start at its own tolerances: the global
+                # stage's best value (a maximum over evaluations at looser tolerances) is not
+                # comparable with its values
+                obj.rtol, obj.atol = grad_rtol, grad_atol
+                global_best, obj.best = obj.best, (-math.inf, None)
+                xl, msg2, ok = _nlopt_grad_run(loc, obj, start, space.lower, space.upper,
+                                               max_evals - obj.nfev, hist)
+                if obj.best[1] is None:
+                    obj.best = global_best
+            else:
+                xl, msg2, ok = _nlopt_run(loc, obj, start, space.lower, space.upper,
+                                          max_evals - obj.nfev, seed, hist, after_eval=after)
             msg, success = f"{g}: {msg1}; {loc}: {msg2}", ok
             interrupted = msg2 == _INTERRUPTED
+    elif m == "multistart":
+        msg, success = _multistart(ms_alg, obj, space, x0, max_evals, seed, hist, ms_options)
+        interrupted = _INTERRUPTED in msg
+    elif m in NLOPT_GRADIENT:
+        _, msg, success = _nlopt_grad_run(m, obj, x0, space.lower, space.upper, max_evals, hist)
+        interrupted = msg == _INTERRUPTED
     else:
         if ckpt is not None:
             ckpt.start_nlopt()
@@ -540,12 +829,16 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str =
                                    "history": h, "verified_power": verified}}
             ckpt.write()
             wall = ckpt.entry["wall_time"]
+    grad_cost = math.nan
+    if obj.grad_times:
+        grad_cost = float(np.median(obj.grad_times)) / obj.sim_time(xbest)
     return _result(obj, space, xbest, fbest, obj.nfev, obj.nfail, msg, success, hist, method,
-                   seed, cadence_rpm, wall, verified)
+                   seed, cadence_rpm, wall, verified, ngrad=obj.ngrad, grad_cost=grad_cost,
+                   trace=np.array(obj.trace, float).reshape(-1, 4))
 
 
 def _result(obj, space, xbest, fbest, nfev, nfail, msg, success, hist, method, seed, cadence_rpm,
-            wall, verified=None) -> OptResult:
+            wall, verified=None, ngrad=0, grad_cost=math.nan, trace=None) -> OptResult:
     exc, best_ring = space.decode(np.clip(xbest, space.lower, space.upper))
     h = np.array(hist if len(hist) else [(nfev, fbest)], float).reshape(-1, 2)
     if verified is None:
@@ -561,7 +854,8 @@ def _result(obj, space, xbest, fbest, nfev, nfail, msg, success, hist, method, s
                      nfev=nfev, nfail=nfail, message=msg, success=bool(success),
                      history=h, method=method, seed=seed, cadence_rpm=cadence_rpm,
                      wall_time=wall, space=space, objective_power=fbest,
-                     interrupted=_INTERRUPTED in msg)
+                     interrupted=_INTERRUPTED in msg, ngrad=ngrad, grad_cost=grad_cost,
+                     trace=trace)
 
 
 def verify_power(obj: "Objective", x) -> float:
