@@ -62,16 +62,16 @@ def design(kind: str) -> np.ndarray:
     return x
 
 
-def fd_gradient(rider, x, comps, step=STEP, rtol=FD_RTOL):
+def fd_gradient(rider, x, comps, step=STEP, rtol=FD_RTOL, space=SPACE):
     """Richardson-extrapolated difference quotients (module docstring) of the mean power for the
-    components `comps` of x, all simulations in one batch."""
-    w = SPACE.upper - SPACE.lower
+    components `comps` of x (a design vector of ``space``), all simulations in one batch."""
+    w = space.upper - space.lower
     X, plan = [x.copy()], []
     for k in comps:
         h = step * w[k]
-        if x[k] + h > SPACE.upper[k]:
+        if x[k] + h > space.upper[k]:
             offs, c = (-1, -2), (1.5, -2.0, 0.5)     # (3 f0 - 4 f(-h) + f(-2h)) / 2h
-        elif x[k] - h < SPACE.lower[k]:
+        elif x[k] - h < space.lower[k]:
             offs, c = (1, 2), (-1.5, 2.0, -0.5)
         else:
             offs, c = (1, -1), (0.0, 0.5, -0.5)
@@ -82,10 +82,8 @@ def fd_gradient(rider, x, comps, step=STEP, rtol=FD_RTOL):
                 X.append(xx)
         plan.append((k, h, c))
     X = np.array(X)
-    rings = np.array([SPACE.ring_params(v) for v in X])
-    excs = np.array([SPACE.exc_vector(v) for v in X])
-    p, st = _core.simulate_batch(rider.core, rings, excs, RPM, threads=2, rtol=rtol, atol=rtol)
-    assert np.all(st == 0)
+    p = Objective(rider, RPM, space, rtol=rtol, atol=rtol, threads=2).batch(X)
+    assert np.all(np.isfinite(p))
     d = {}
     for j, (k, h, c) in enumerate(plan):
         q = p[1 + 4 * j:5 + 4 * j]
@@ -95,9 +93,9 @@ def fd_gradient(rider, x, comps, step=STEP, rtol=FD_RTOL):
     return d
 
 
-def agreement(g, d):
+def agreement(g, d, space=SPACE):
     """e_i of the module docstring for the components in d."""
-    w = SPACE.upper - SPACE.lower
+    w = space.upper - space.lower
     nrm = np.linalg.norm(g * w)
     return {k: abs(g[k] - v) * w[k] / nrm for k, v in d.items()}
 
@@ -114,6 +112,27 @@ def test_gradient_matches_central_differences(rider, sens, kind):
     e = agreement(g, d)
     worst = max(e, key=e.get)
     assert e[worst] <= TOL, (kind, SPACE.names[worst], g[worst], d[worst], e)
+
+
+@pytest.mark.parametrize("name", ["martin2002-offset", "osymetric"])
+def test_excitation_gradient_on_general_rings(rider, name):
+    """Fixed general (Fourier) rings: the 40 excitation sensitivities, with the left leg's
+    excitation starting at t(pi) on the asymmetric Martin ring, against central differences
+    (VAS A, SOL mu, GAS sigma, HAMS n)."""
+    assert chainopt.rings.get(name).support
+    ring = chainopt.rings.get(name)
+    space = DesignSpace(ring)
+    x = space.circle_start()
+    p, g = gradient(rider, RPM, x, ring=ring, rtol=SENS_RTOL)
+    assert g.shape == (40,)
+    assert p == pytest.approx(Objective(rider, RPM, space, rtol=FD_RTOL, atol=FD_RTOL)(x),
+                              rel=1e-6)
+    e = agreement(g, fd_gradient(rider, x, (12, 21, 26, 35), space=space), space)
+    worst = max(e, key=e.get)
+    assert e[worst] <= TOL, (name, space.names[worst], e)
+    if ring.support:  # ring sensitivities exist for the superellipse parameters only
+        with pytest.raises(ValueError, match="superellipse"):
+            _core.simulate_grad(rider.core, ring.params, space.exc_vector(x), RPM, ring_grad=True)
 
 
 @pytest.mark.slow
