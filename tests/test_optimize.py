@@ -184,3 +184,18 @@ def test_an_oval_ring_slowing_the_downstroke_beats_the_circle_at_90rpm(rider):
     assert st.free.mean_crank_power > st.circular.mean_crank_power
     assert st.free.ring.ratio > 1.05
     assert 45 < st.free.ring.orientation_deg < 135
+
+
+def test_convergence_note_flags_a_free_arm_below_the_circular_one():
+    """The circle is inside the free-ring space: a free arm below the circular arm means the
+    budget was too small, and the report says so (nothing when it is not below)."""
+    from types import SimpleNamespace
+
+    from chainopt.study import RingStudy, convergence_note
+
+    circ = SimpleNamespace(mean_crank_power=700.0, nfev=400)
+    assert convergence_note(RingStudy(90.0, circ, SimpleNamespace(mean_crank_power=700.0,
+                                                                   nfev=400))) == ""
+    note = convergence_note(RingStudy(90.0, circ, SimpleNamespace(mean_crank_power=672.0,
+                                                                   nfev=400)))
+    assert "4.00 % below the circular one" in note and "400 evaluations" in note

@@ -7,6 +7,7 @@ import json
 import math
 import os
 import sys
+import textwrap
 
 from . import __version__
 from .chainring import Chainring, paper_optimum
@@ -123,7 +124,7 @@ def cmd_demo(args) -> int:
         print(f"  {ring.name}: Region 2 (30-150 deg) lasts {1e3 * (t[1] - t[0]):.1f} ms "
               f"({100 * (t[1] - t[0]) / ckc.period:.1f} % of the revolution)")
     # the main job: a quick optimization at 90 rpm (circular arm and free-ring arm)
-    from .study import optimal_ring
+    from .study import convergence_note, optimal_ring
 
     budget = args.budget
     print(f"\nQuick optimization at {cad:g} rpm (simulated annealing, {budget} evaluations per "
@@ -137,6 +138,9 @@ def cmd_demo(args) -> int:
           f"({st.gain_percent:+.2f} %): ratio {f.ratio:.3f}, major axis {ori}, n1 = {f.n1:.2f}, "
           f"n2 = {f.n2:.2f}")
     print("  (Rankin & Neptune 2008 at 90 rpm: 997.4 -> 1027.4 W, +3.0 %, ratio 1.29 at 91.8 deg)")
+    note = convergence_note(st)
+    if note:
+        print("  " + textwrap.fill(note, 96, subsequent_indent="  "))
     print(f"  report: {os.path.join(args.out, 'optimize_90rpm')}/")
     os.makedirs(args.out, exist_ok=True)
     fig, axs = plt.subplots(1, 2, figsize=(11.5, 5))
@@ -376,6 +380,10 @@ def cmd_optimize(args) -> int:
     ori = "-" if f.is_circular else f"{f.orientation_deg:.1f} deg"
     print(f"  optimal ring: ratio {f.ratio:.3f}, major axis {ori}, n1 = {f.n1:.3f}, "
           f"n2 = {f.n2:.3f}")
+    from .study import convergence_note
+
+    if convergence_note(st):
+        print("  " + textwrap.fill(convergence_note(st), 96, subsequent_indent="  "))
     print(f"  report: {args.out}/ (result.json, summary.md, optimal_ring.png, cycle_*.png)")
     return 0
 

@@ -105,6 +105,20 @@ def _checkpointed_study(rider, cadence_rpm, ckdir, tag, resume, **kw) -> RingStu
     return st
 
 
+def convergence_note(st: "RingStudy") -> str:
+    """A warning sentence when the free-ring arm ended below the circular arm ('' otherwise):
+    the circle is inside the free-ring search space, so that only happens when the budget was
+    too small for the optimizer to separate the ring's effect (a few per cent) from its own
+    progress on the excitation."""
+    if st.free.mean_crank_power >= st.circular.mean_crank_power:
+        return ""
+    return (f"At {st.cadence_rpm:g} rpm the free-ring optimization ended "
+            f"{-st.gain_percent:.2f} % below the circular one although the circle is inside its "
+            f"search space: {st.free.nfev} evaluations per arm did not converge (the ring's "
+            "effect is a few per cent, less than what a short run leaves on the excitation); "
+            "raise the budget (the full study uses 3000 per optimization).")
+
+
 def _stop_if_interrupted(r: OptResult) -> None:
     if r.interrupted:  # Ctrl-C: stop the study (finished optimizations are checkpointed)
         raise KeyboardInterrupt
@@ -181,6 +195,8 @@ def write_report(rider: Rider, st: RingStudy, out: str) -> None:
         lines.append(f"| Rankin & Neptune 2008 | {p[0]} | {p[1]} | {p[2]} | {p[3]} | {p[4]} | - |")
     lines += ["", f"Method {st.free.method}, seed {st.free.seed}; wall time "
               f"{st.circular.wall_time + st.free.wall_time:.0f} s.", ""]
+    if convergence_note(st):
+        lines += [convergence_note(st), ""]
     atomic_write_text(os.path.join(out, "summary.md"), "\n".join(lines))
 
 
@@ -357,6 +373,9 @@ def _write_table1(studies, out, results=None):
         md.append(f"| {cad:g} | {st.circular.mean_crank_power:.1f} | "
                   f"{st.free.mean_crank_power:.1f} | {st.gain_percent:.2f} | {f.ratio:.3f} | "
                   f"{ori:.1f} | {p[0]} / {p[1]}, {p[2]}, {p[3]}, {p[4]} |")
+    notes = [convergence_note(st) for st in studies.values() if convergence_note(st)]
+    if notes:
+        md += [""] + [f"**Not converged.** {n}" for n in notes]
     if results:
         md += ["", "## Seeds (robustness)", "",
                "| rpm | seed | circular W | optimal W | % increase | ratio | orientation deg |",
