@@ -3,7 +3,8 @@
     python bench/bench_simulate.py [--repeat N] [--cadence RPM ...]
 
 Prints a table of medians: wall time per simulation, CVODE steps and RHS evaluations per leg,
-Jacobian evaluations, and the cost of one leg right-hand-side evaluation timed in C.  No
+Jacobian evaluations, and the cost of one leg right-hand-side evaluation timed in C; then the
+memory of a simulation (C heap while integrating, recorded result, resident set over many).  No
 assertions: the figures are for the record (see the project's closing notes).  Set
 OPENBLAS_NUM_THREADS=1 so numpy's BLAS threads do not compete with the timing.
 """
@@ -74,6 +75,35 @@ def main():
     nbytes = sum(getattr(rec, f).nbytes for f in rec.__dataclass_fields__
                  if isinstance(getattr(rec, f), np.ndarray))
     print(f"recorded result, 4 cycles x 100 samples: {nbytes / 1e6:.2f} MB")
+    memory(rider, exc)
+
+
+def _rss_kb():
+    with open("/proc/self/status") as fh:  # Linux: the current resident set
+        for line in fh:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1])
+    return -1
+
+
+def memory(rider, exc, n=300):
+    """Memory per simulation: the C heap an integration holds (CVODE's own workspace count plus
+    chainopt's allocations, per leg, and the crank table; the legs run one after the other),
+    and the resident set before and after n further simulations (a leak would grow it)."""
+    print("
+memory per simulation (90 rpm, circular ring):")
+    for solver in ("arrow", "dense"):
+        st = chainopt.simulate(rider, chainopt.Chainring.circular(), exc, cadence_rpm=90,
+                               record=False, linear_solver=solver).stats
+        ws = max(st["workspace_bytes"])
+        print(f"  C heap while integrating, {solver:5s} solver: {ws / 1e3:6.1f} kB per leg + "
+              f"{st['crank_table_bytes'] / 1e3:.1f} kB crank table = "
+              f"{(ws + st['crank_table_bytes']) / 1e3:.1f} kB")
+    rss0 = _rss_kb()
+    for _ in range(n):
+        chainopt.simulate(rider, chainopt.Chainring.circular(), exc, cadence_rpm=90, record=False)
+    print(f"  resident set: {rss0 / 1e3:.1f} MB before, {_rss_kb() / 1e3:.1f} MB after {n} more "
+          "simulations")
 
 
 if __name__ == "__main__":

@@ -395,3 +395,18 @@ def test_rider_pickles_for_process_pools(rider):
     r2 = pickle.loads(pickle.dumps(rider))
     q = np.radians([60.0, -70.0, 5.0])
     np.testing.assert_array_equal(r2.moment_arms(q), rider.moment_arms(q))
+
+
+def test_stats_report_the_c_heap_of_an_integration():
+    """workspace_bytes: CVODE's own count plus chainopt's allocations, per leg; the dense
+    Newton matrix (49 x 49 doubles, and CVODE's saved copy) costs more than the arrow one."""
+    rider = chainopt.Rider.default()
+    ws = {}
+    for solver in ("arrow", "dense"):
+        st = chainopt.simulate(rider, chainopt.Chainring.circular(), cycles=1, record=False,
+                               linear_solver=solver).stats
+        assert st["crank_table_bytes"] > 0
+        ws[solver] = max(st["workspace_bytes"])
+    ny = rider.core.ny
+    assert ws["arrow"] > 10 * 8 * ny                       # at least CVODE's history vectors
+    assert ws["dense"] - ws["arrow"] > 2 * 8 * ny * ny - 8 * 8 * ny  # two dense matrices

@@ -848,6 +848,22 @@ static int simulate_leg(const co_model *m, const co_crank *crank, const co_simop
     res->nncfails[leg] = v;
     CVodeGetNumLinRhsEvals(mem, &v);
     res->nrhs_jac[leg] = c->nrhs_jac + v;
+    long lrw = 0, liw = 0, lrls = 0, lils = 0;
+    CVodeGetWorkSpace(mem, &lrw, &liw);
+    CVodeGetLinWorkSpace(mem, &lrls, &lils);
+    /* the Newton matrix A and the saved Jacobian CVLS clones from it: CVodeGetLinWorkSpace
+     * counts the clone only, and only through SUNMatSpace, which the dense matrix has and the
+     * custom arrow matrix has not (SUNDIALS cvode_ls.c) */
+    const size_t mat = opt->linsolver == CO_LS_DENSE
+                           ? sizeof(double) * (size_t)ny * (size_t)ny + sizeof(double *) * (size_t)ny
+                           : 2 * (sizeof(arrow_mat) + sizeof(double) * arrow_mat_len(na, ny));
+    size_t own = sizeof(leg_ctx) + sizeof(double) * (size_t)(2 * na + 2 * ny + 8) +
+                 2 * sizeof(double) * (size_t)ny + mat;
+    if (ss)
+      own += sizeof(leg_sens) + sizeof(double) * 10 * (size_t)ny +
+             2 * sizeof(double) * (size_t)ss->ns * (size_t)ny;
+    res->workspace_bytes[leg] = (long)own + (lrw + lrls) * (long)sizeof(sunrealtype) +
+                                (liw + lils) * (long)sizeof(long);
     if (ss) {
       CVodeGetSensNumRhsEvals(mem, &v);
       sres->nfsens[leg] = v;
@@ -915,6 +931,7 @@ int co_simulate(const co_model *m, const co_ring *ring, const co_simopts *opt, d
                      err, errsz);
   if (!st) {
     res->period = crank->period;
+    res->crank_table_bytes = (long)sizeof(co_crank);
     /* Both cranks are one rigid body driven through the one ring, so the left leg gets the same
      * crank speed omega(theta) and acceleration, at its own crank angle theta + pi.  Each leg's
      * excitation pattern starts when its own crank passes its top dead centre: the left one when
@@ -971,6 +988,7 @@ static void merge_leg(const leg_job *j, co_simresult *res, co_sensresult *sres) 
   res->nniters[l] = r->nniters[l];
   res->nncfails[l] = r->nncfails[l];
   res->nrhs_jac[l] = r->nrhs_jac[l];
+  res->workspace_bytes[l] = r->workspace_bytes[l];
   res->warn_pennation += r->warn_pennation;
   res->warn_lm += r->warn_lm;
   memcpy(sres->leg_grad[l], j->sres.leg_grad[l], sizeof sres->leg_grad[l]);
@@ -1082,6 +1100,7 @@ int co_simulate_sens(const co_model *m, const co_ring *ring, const co_simopts *o
   }
   if (!st) {
     res->period = tabs[0].period;
+    res->crank_table_bytes = (long)(sizeof(co_crank) * (size_t)ntab);
     /* the left leg's excitation phase, as in co_simulate */
     const double left_phase = base.kind == CO_RING_SUPERELLIPSE
                                   ? 0.5

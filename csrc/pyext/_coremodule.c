@@ -1119,7 +1119,7 @@ static PyObject *result_info(const co_simresult *r, int na) {
     for (int i = 0; i < na; i++) ((double *)PyArray_DATA(mtw))[leg * na + i] = r->mt_work[leg][i];
   return Py_BuildValue(
       "{s:d,s:(dd),s:(dd),s:(dd),s:N,s:(dd),s:(dd),s:(ll),s:(ll),s:(ll),s:(ll),s:(ll),s:(ll),"
-      "s:(ll),s:(ll),s:l,s:l}",
+      "s:(ll),s:(ll),s:l,s:l,s:(ll),s:l}",
       "period", r->period, "mean_power", r->mean_power[0], r->mean_power[1], "crank_work",
       r->crank_work[0], r->crank_work[1], "passive_work", r->passive_work[0], r->passive_work[1],
       "mt_work", mtw, "energy0", r->energy0[0], r->energy0[1], "energy1", r->energy1[0],
@@ -1127,7 +1127,8 @@ static PyObject *result_info(const co_simresult *r, int na) {
       r->njac[0], r->njac[1], "nsetups", r->nsetups[0], r->nsetups[1], "nerrfails",
       r->nerrfails[0], r->nerrfails[1], "nniters", r->nniters[0], r->nniters[1], "nncfails",
       r->nncfails[0], r->nncfails[1], "nrhs_jac", r->nrhs_jac[0], r->nrhs_jac[1],
-      "warn_pennation", r->warn_pennation, "warn_lm", r->warn_lm);
+      "warn_pennation", r->warn_pennation, "warn_lm", r->warn_lm, "workspace_bytes",
+      r->workspace_bytes[0], r->workspace_bytes[1], "crank_table_bytes", r->crank_table_bytes);
 }
 
 /* raise the exception of a failed co_simulate / co_simulate_sens */

@@ -88,7 +88,9 @@ class SimResult:
 
     Scalars: ``mean_crank_power`` [W] of the analysed (last) cycle, both legs;
     ``leg_mean_power`` (2,) [W]; ``period`` [s]; ``energy`` (:class:`EnergyAccount`);
-    ``stats`` (CVODE counters and wall time).
+    ``stats`` (CVODE counters per leg, wall time [s], and the C heap of the integration [bytes]:
+    ``workspace_bytes`` per leg, CVODE's own count plus chainopt's allocations, and
+    ``crank_table_bytes``; the legs integrate one after the other).
 
     Series (n samples): ``time``, ``crank_angle`` (right crank, unwrapped), ``crank_velocity``,
     ``crank_acceleration``, ``crank_torque`` and ``crank_power`` (both legs),
@@ -256,7 +258,8 @@ def simulate(rider: Rider, ring: Chainring, excitation: Excitation | None = None
         delta_mechanical_energy=np.array(info["energy1"]) - np.array(info["energy0"]),
         musculotendon_work_by_actuator=mtw)
     stats = {k: info[k] for k in ("nsteps", "nrhs", "njac", "nsetups", "nerrfails", "nniters",
-                                  "nncfails", "nrhs_jac")}
+                                  "nncfails", "nrhs_jac", "workspace_bytes",
+                                  "crank_table_bytes")}
     stats["wall_time"] = wall
     na = rider.core.nact
     T = info["period"]

@@ -260,6 +260,12 @@ typedef struct co_simresult {
   long nsteps[2], nrhs[2], njac[2], nsetups[2], nerrfails[2], nniters[2], nncfails[2];
   long nrhs_jac[2];                /* RHS evaluations spent on Jacobians */
   long warn_pennation, warn_lm;
+  /* heap held while a leg integrates [bytes]: CVODE(S)' own workspace (CVodeGetWorkSpace and
+   * CVodeGetLinWorkSpace, sunrealtype and long words) plus chainopt's allocations for the leg
+   * (context, scratch, state and tolerance vectors, the Newton matrix and CVODE's saved copy,
+   * sensitivity arrays); the crank table (shared by the legs) separately */
+  long workspace_bytes[2];
+  long crank_table_bytes;
   double fail_t, fail_theta;       /* where a failure happened */
 } co_simresult;
 
