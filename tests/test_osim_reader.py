@@ -1,7 +1,10 @@
 """Tests of chainopt.osim, the OpenSim gait2392 reader.
 
 The model files are read from ``../shared/reference/opensim-models/`` relative to the
-repository root; tests that need them are skipped when that folder is absent.
+repository root.  gait2392_simbody.osim falls back to the verbatim copy shipped in
+``python/chainopt/data/`` (same sha256), so the tests on it always run; those that need another
+reference model (the OpenSim 4.0 gait2392, other model families) are skipped when that folder is
+absent.
 """
 
 import importlib.util
@@ -15,7 +18,10 @@ import pytest
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(HERE)
 REF = os.path.join(REPO, "..", "shared", "reference", "opensim-models")
+SHIPPED = os.path.join(REPO, "python", "chainopt", "data", "gait2392_simbody.osim")
 SIMBODY = os.path.join(REF, "gait2392_simbody.osim")              # OpenSim 3.x format
+if not os.path.exists(SIMBODY):
+    SIMBODY = SHIPPED
 THELEN = os.path.join(REF, "gait2392_thelen2003muscle.osim")      # OpenSim 4.0 format
 RIDER_JSON = os.path.join(REPO, "python", "chainopt", "data", "gait2392_rider.json")
 OSIM_SOURCE = os.path.join(REPO, "python", "chainopt", "osim.py")
@@ -92,8 +98,7 @@ def test_both_formats_give_the_same_right_leg(simbody, thelen):
     assert thelen["source"]["document_version"] == "40000"
 
 
-@needs_ref
-@pytest.mark.parametrize("path", [SIMBODY, THELEN])
+@pytest.mark.parametrize("path", [SIMBODY, pytest.param(THELEN, marks=needs_ref)])
 def test_source_description(path):
     d = osim.read_osim(path)
     src = d["source"]
@@ -108,7 +113,6 @@ def test_source_description(path):
 
 # -- the values are the file's (model-data.md §3-§6) ------------------------------------------
 
-@needs_ref
 def test_bodies_joints_and_muscles_match_the_notes(simbody):
     d = simbody
     assert d["gravity"] == [0.0, -9.80665, 0.0]
@@ -162,14 +166,12 @@ def test_bodies_joints_and_muscles_match_the_notes(simbody):
                                        "y": [0.0014, 0.0014]}}
 
 
-@needs_ref
 def test_muscle_selection(simbody):
     d = osim.read_osim(SIMBODY, muscles=["tib_ant_r", "glut_med1_r"])
     assert list(d["muscles"]) == ["tib_ant_r", "glut_med1_r"]
     assert d["muscles"]["tib_ant_r"] == simbody["muscles"]["tib_ant_r"]
 
 
-@needs_ref
 def test_committed_json_is_up_to_date(simbody, tmp_path):
     with open(RIDER_JSON, encoding="utf-8") as f:
         committed = json.load(f)
@@ -180,7 +182,6 @@ def test_committed_json_is_up_to_date(simbody, tmp_path):
         assert out.read_text(encoding="utf-8") == f.read()
 
 
-@needs_ref
 def test_command_line(tmp_path, capsys):
     out = tmp_path / "out.json"
     assert osim.main([SIMBODY, str(out), "--muscles", "soleus_r,tib_ant_r"]) == 0
@@ -234,8 +235,7 @@ def _force(model, name):
     return objs, next(f for f in objs if f.get("name") == name)
 
 
-@needs_ref
-@pytest.mark.parametrize("src", [SIMBODY, THELEN])
+@pytest.mark.parametrize("src", [SIMBODY, pytest.param(THELEN, marks=needs_ref)])
 def test_missing_muscle(src, tmp_path):
     def drop(model):
         objs, el = _force(model, "soleus_r")
@@ -245,8 +245,7 @@ def test_missing_muscle(src, tmp_path):
         osim.read_osim(path)
 
 
-@needs_ref
-@pytest.mark.parametrize("src", [SIMBODY, THELEN])
+@pytest.mark.parametrize("src", [SIMBODY, pytest.param(THELEN, marks=needs_ref)])
 def test_negative_mass(src, tmp_path):
     def negate(model):
         _body(model, "femur_r").find("mass").text = "-9.3014"
@@ -268,8 +267,7 @@ def test_missing_body_and_joint(tmp_path):
         osim.read_osim(_mutated(THELEN, tmp_path, rename_joint, "b.osim"))
 
 
-@needs_ref
-@pytest.mark.parametrize("src", [SIMBODY, THELEN])
+@pytest.mark.parametrize("src", [SIMBODY, pytest.param(THELEN, marks=needs_ref)])
 def test_zero_fiber_length(src, tmp_path):
     def zero(model):
         _force(model, "vas_lat_r")[1].find("optimal_fiber_length").text = "0"
@@ -277,7 +275,6 @@ def test_zero_fiber_length(src, tmp_path):
         osim.read_osim(_mutated(src, tmp_path, zero))
 
 
-@needs_ref
 def test_non_physical_inertia(tmp_path):
     def old_toes(model):   # the pre-2013 toe inertia (model-data.md §3)
         values = (("inertia_xx", "0.0001"), ("inertia_yy", "0.0002"), ("inertia_zz", "0.001"))
@@ -287,8 +284,7 @@ def test_non_physical_inertia(tmp_path):
         osim.read_osim(_mutated(SIMBODY, tmp_path, old_toes))
 
 
-@needs_ref
-@pytest.mark.parametrize("src", [SIMBODY, THELEN])
+@pytest.mark.parametrize("src", [SIMBODY, pytest.param(THELEN, marks=needs_ref)])
 def test_unknown_function_type(src, tmp_path):
     def gcv(model):
         for el in model.iter("SimmSpline"):
@@ -299,7 +295,6 @@ def test_unknown_function_type(src, tmp_path):
         osim.read_osim(_mutated(src, tmp_path, gcv))
 
 
-@needs_ref
 def test_spline_must_increase(tmp_path):
     def swap(model):
         _, el = _force(model, "vas_int_r")
