@@ -1147,6 +1147,25 @@ static void raise_sim_error(int st, const char *err, const co_simresult *r) {
   }
 }
 
+/* the options of one simulation from the parsed arguments of simulate / simulate_grad */
+static int fill_simopts(co_simopts *opt, co_ring *ring, PyObject *oring, PyObject *oexc,
+                        PyObject *orpm, PyObject *omode, PyObject *orun, int cycles, int nodes,
+                        double rtol, double atol, long max_steps, int spc, int linsolver) {
+  memset(opt, 0, sizeof *opt);
+  if (parse_ring(oring, ring) || parse_exc(oexc, opt->exc) ||
+      parse_double(orpm, "cadence_rpm", &opt->cadence_rpm) ||
+      parse_mode_run(omode, orun, &opt->mode, &opt->run_angle))
+    return -1;
+  opt->cycles = cycles;
+  opt->nodes = nodes;
+  opt->rtol = rtol;
+  opt->atol = atol;
+  opt->max_steps = max_steps;
+  opt->samples_per_cycle = spc;
+  opt->linsolver = linsolver;
+  return 0;
+}
+
 static PyObject *py_simulate(PyObject *self, PyObject *args, PyObject *kw) {
   (void)self;
   static char *kwlist[] = {"model", "ring", "exc", "cadence_rpm", "cycles", "mode", "run_angle",
@@ -1168,19 +1187,10 @@ static PyObject *py_simulate(PyObject *self, PyObject *args, PyObject *kw) {
       opt_int(ospc, "samples_per_cycle", &spc) || opt_int(olin, "linsolver", &linsolver))
     return NULL;
   co_simopts opt;
-  memset(&opt, 0, sizeof opt);
   co_ring ring;
-  if (parse_ring(oring, &ring) || parse_exc(oexc, opt.exc) ||
-      parse_double(orpm, "cadence_rpm", &opt.cadence_rpm) ||
-      parse_mode_run(omode, orun, &opt.mode, &opt.run_angle))
+  if (fill_simopts(&opt, &ring, oring, oexc, orpm, omode, orun, cycles, nodes, rtol, atol,
+                   max_steps, spc, linsolver))
     return NULL;
-  opt.cycles = cycles;
-  opt.nodes = nodes;
-  opt.rtol = rtol;
-  opt.atol = atol;
-  opt.max_steps = max_steps;
-  opt.samples_per_cycle = spc;
-  opt.linsolver = linsolver;
   const co_model *m = ((ModelObject *)omodel)->m;
   const int na = m->nact;
   PyArrayObject *rec = NULL;
@@ -1239,19 +1249,10 @@ static PyObject *py_simulate_grad(PyObject *self, PyObject *args, PyObject *kw) 
                                    &errcon, &central, &ring_step, &threads))
     return NULL;
   co_simopts opt;
-  memset(&opt, 0, sizeof opt);
   co_ring ring;
-  if (parse_ring(oring, &ring) || parse_exc(oexc, opt.exc) ||
-      parse_double(orpm, "cadence_rpm", &opt.cadence_rpm) ||
-      parse_mode_run(omode, orun, &opt.mode, &opt.run_angle))
+  if (fill_simopts(&opt, &ring, oring, oexc, orpm, omode, orun, cycles, nodes, rtol, atol,
+                   max_steps, 0, CO_LS_ARROW))
     return NULL;
-  opt.cycles = cycles;
-  opt.nodes = nodes;
-  opt.rtol = rtol;
-  opt.atol = atol;
-  opt.max_steps = max_steps;
-  opt.samples_per_cycle = 0;
-  opt.linsolver = CO_LS_ARROW;
   co_sensopts so = {exc_grad, ring_grad, perimeter, errcon, central, ring_step, threads};
   const co_model *m = ((ModelObject *)omodel)->m;
   co_simresult *r = (co_simresult *)PyMem_RawMalloc(sizeof(co_simresult));
