@@ -583,7 +583,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Circular and free-ring optima at each cadence; Table 1 and Figs. 3-7 of "
                     "Rankin & Neptune (2008) in a report folder.",
         epilog="examples:\n  chainopt reproduce --quick\n"
-               "  chainopt reproduce --out report            # the full study, about an hour\n"
+               "  chainopt reproduce --out report            # the full study, about 1.5 h on 2 cores\n"
                "  chainopt reproduce --out report --resume   # continue a stopped study\n"
                "  chainopt reproduce --budget 6000 --seeds 2 --method sa --out report",
         formatter_class=argparse.RawDescriptionHelpFormatter)

@@ -227,8 +227,8 @@ def region_work(res, regions=REGIONS, leg: int = 0) -> np.ndarray:
 #: the study's default optimizer: the paper's simulated annealing, then a local BOBYQA polish
 REPRODUCE_METHOD = "pipeline:sa+LN_BOBYQA"
 #: default evaluations per optimization; with 3 seeds x 3 cadences x 3 optimizations and the
-#: time-constant sensitivity (2 x 3 more) the full study is 99 000 simulations: about an hour
-#: and a half on 2 cores of the reference machine (bench/bench_objective.py)
+#: time-constant sensitivity (2 x 3 more) the full study is 99 000 simulations: 98 min on 2
+#: cores of the reference machine, partly shared with other jobs (docs/reproduce/README.md)
 REPRODUCE_BUDGET = 3000
 
 
