@@ -90,8 +90,7 @@ def memory(rider, exc, n=300):
     """Memory per simulation: the C heap an integration holds (CVODE's own workspace count plus
     chainopt's allocations, per leg, and the crank table; the legs run one after the other),
     and the resident set before and after n further simulations (a leak would grow it)."""
-    print("
-memory per simulation (90 rpm, circular ring):")
+    print("\nmemory per simulation (90 rpm, circular ring):")
     for solver in ("arrow", "dense"):
         st = chainopt.simulate(rider, chainopt.Chainring.circular(), exc, cadence_rpm=90,
                                record=False, linear_solver=solver).stats
