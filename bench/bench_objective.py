@@ -33,20 +33,32 @@ def main():
     print(f"objective: 4-cycle simulation at 90 rpm, rtol = atol = {obj_rtol:g} (the optimizer's "
           f"default), {args.points} random points near the default design, median of "
           f"{args.repeat}")
-    rates = {}
-    for threads in (1, 2):
-        obj = Objective(rider, 90.0, space, threads=threads)
-        walls = []
-        for _ in range(args.repeat):
-            t0 = time.perf_counter()
-            p = obj.batch(X)
-            walls.append(time.perf_counter() - t0)
-        rates[threads] = args.points / statistics.median(walls)
-        print(f"  {threads} thread(s): {rates[threads]:6.2f} evaluations/s "
-              f"({1e3 * statistics.median(walls) / args.points:.1f} ms each), failed "
-              f"{int(np.sum(~np.isfinite(p)))}")
-    print(f"  speed-up with 2 threads: {rates[2] / rates[1]:.2f}x")
-
+    sets = {"random points": X, "the default design repeated": np.array([x0] * args.points)}
+    for label, pts in sets.items():
+        rates = {}
+        print(f" {label}:")
+        for threads in (1, 2):
+            obj = Objective(rider, 90.0, space, threads=threads)
+            walls = []
+            for _ in range(args.repeat):
+                t0 = time.perf_counter()
+                p = obj.batch(pts)
+                walls.append(time.perf_counter() - t0)
+            rates[threads] = args.points / statistics.median(walls)
+            print(f"  {threads} thread(s): {rates[threads]:6.2f} evaluations/s "
+                  f"({1e3 * statistics.median(walls) / args.points:.1f} ms each), failed "
+                  f"{int(np.sum(~np.isfinite(p)))}")
+        print(f"  speed-up with 2 threads: {rates[2] / rates[1]:.2f}x")
+    # the points' own costs: a batch ends when its slowest thread does
+    one = Objective(rider, 90.0, space, threads=1)
+    cost = []
+    for x in X:
+        t0 = time.perf_counter()
+        one.batch(x[None, :])
+        cost.append(1e3 * (time.perf_counter() - t0))
+    print(f" cost of the random points alone: {min(cost):.0f}-{max(cost):.0f} ms (median "
+          f"{statistics.median(cost):.0f}): the threads of a batch of {args.points} wait for "
+          "its last, slowest points")
 
 if __name__ == "__main__":
     main()
