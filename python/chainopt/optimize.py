@@ -290,8 +290,9 @@ def gradient(rider: Rider, cadence_rpm: float, x, ring="free", *, rtol: float = 
     the 40 or 45 sensitivity systems with the state); through the design mapping it includes the
     perimeter normalization of free rings (only a/b matters: a dP/da + b dP/db = 0) and the
     wrap of mu into [0, 1).  ``rtol``/``atol``: CVODE tolerances (atol defaults to rtol); the
-    gradient agrees with central differences of tightly integrated powers to ~1e-5 of its norm
-    at 1e-6 (``tests/test_sensitivity.py``).  ``threads``: 1 or 2 (the legs in parallel).
+    gradient agrees with central differences of tightly integrated powers to 5e-5 of its norm
+    (worst component) at rtol 1e-9 and to 4e-4 at the default 1e-6
+    (``tests/test_sensitivity.py``).  ``threads``: 1 or 2 (the legs in parallel).
     ``max_steps``: CVODE step limit per leg.  Raises ``chainopt._core.IntegrationError`` if the
     simulation fails.
     """
@@ -395,9 +396,11 @@ def _multistart(alg, obj, space, x0, budget, seed, hist, ms_options):
         _, m, s = _nlopt_grad_run(alg, obj, xs, lo, hi, min(per, left), hist)
         msgs.append(m)
         ok = ok or s
+        if m == _INTERRUPTED:  # Ctrl-C: no further starts, no polish
+            break
     msg = f"{alg} x {len(msgs)} starts: " + ", ".join(msgs)
     left = budget - obj.nfev
-    if k > 1 and left >= 2 and obj.best[1] is not None:
+    if k > 1 and left >= 2 and obj.best[1] is not None and _INTERRUPTED not in msg:
         _, m, ok = _nlopt_grad_run(alg, obj, obj.best[1], lo, hi, left, hist)
         msg += f"; from the best: {m}"
     return msg, ok
