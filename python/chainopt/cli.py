@@ -11,6 +11,7 @@ import textwrap
 
 from . import __version__
 from .chainring import Chainring, paper_optimum
+from .study import QUICK_BUDGET
 
 DEFAULT_OUT = "chainopt_output"
 
@@ -355,7 +356,7 @@ def cmd_optimize(args) -> int:
     from ._checkpoint import CheckpointError
     from .study import optimal_ring
 
-    budget = args.budget if args.budget else (400 if args.quick else 2000)
+    budget = args.budget if args.budget else (QUICK_BUDGET if args.quick else 2000)
     if args.resume and not args.checkpoint:
         raise SystemExit("chainopt optimize: --resume needs --checkpoint PATH")
     ck = {"checkpoint": args.checkpoint, "resume": args.resume} if args.checkpoint else {}
@@ -440,7 +441,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "42-tooth ring, then run a quick 90-rpm optimization of the "
                                    "excitation and the ring; print a summary, write figures.")
     d.add_argument("--out", default=DEFAULT_OUT, help="output folder (default: %(default)s)")
-    d.add_argument("--budget", type=int, default=400,
+    d.add_argument("--budget", type=int, default=QUICK_BUDGET,
                    help="evaluations per optimization arm (default: %(default)s)")
     d.add_argument("--seed", type=int, default=0)
     d.set_defaults(func=cmd_demo)
@@ -562,7 +563,8 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("--method", default="sa",
                    help="sa, pipeline[:GLOBAL+LOCAL], or an NLopt algorithm name (default: sa)")
     o.add_argument("--budget", type=int, default=0,
-                   help="evaluations per optimization (default 2000; 400 with --quick)")
+                   help=f"evaluations per optimization (default 2000; {QUICK_BUDGET} with "
+                        "--quick)")
     o.add_argument("--quick", action="store_true", help="a small budget: a report in minutes")
     o.add_argument("--seed", type=int, default=0)
     o.add_argument("--threads", type=int, default=None, help="threads (default: all cores)")
@@ -592,7 +594,8 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--method", default="pipeline:sa+LN_BOBYQA",
                     help="optimizer (default: simulated annealing, then a BOBYQA polish)")
     rp.add_argument("--budget", type=int, default=0,
-                    help="evaluations per optimization (default 3000; 400 with --quick)")
+                    help=f"evaluations per optimization (default 3000; {QUICK_BUDGET} with "
+                         "--quick)")
     rp.add_argument("--seeds", type=int, default=None,
                     help="seeds per cadence (default 3; 1 with --quick)")
     rp.add_argument("--no-sensitivity", action="store_true",
@@ -600,7 +603,8 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--resume", action="store_true",
                     help="reuse the optimizations already saved in OUT/checkpoints")
     rp.add_argument("--quick", action="store_true",
-                    help="400 evaluations, one seed, no sensitivity: a report in minutes")
+                    help=f"{QUICK_BUDGET} evaluations, one seed, no sensitivity: a report in "
+                         "minutes")
     rp.add_argument("--seed", type=int, default=0)
     rp.add_argument("--threads", type=int, default=None)
     rp.add_argument("--out", default=os.path.join(DEFAULT_OUT, "reproduce"))

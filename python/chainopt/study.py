@@ -25,6 +25,11 @@ from .optimize import OptResult, optimize
 from .rider import Rider
 from .simulate import simulate
 
+#: evaluations per optimization of the quick runs (the demo, ``optimize --quick``, ``reproduce
+#: --quick``, :func:`optimal_ring`'s default): at 400 the 90-rpm free-ring arm of seed 0 ended
+#: 4.4 % below the circular arm (the ring's few per cent drown in the excitation's progress); at
+#: 1000 it gained 2.8 % (seed 1: -0.1 %), in 2 min on 2 cores
+QUICK_BUDGET = 1000
 #: Rankin & Neptune (2008) Table 1: cadence -> (circular W, optimal W, % gain, ratio, orientation)
 PAPER_TABLE1 = {60: (834.6, 858.4, 2.9, 1.35, 84.9), 90: (997.4, 1027.4, 3.0, 1.29, 91.8),
                 120: (1022.8, 1052.8, 2.9, 1.24, 91.9)}
@@ -125,7 +130,7 @@ def _stop_if_interrupted(r: OptResult) -> None:
 
 
 def optimal_ring(rider: Rider | None = None, cadence_rpm: float = 90.0, *, method: str = "sa",
-                 max_evals: int = 400, seed: int = 0, out: str | None = None,
+                 max_evals: int = QUICK_BUDGET, seed: int = 0, out: str | None = None,
                  progress: bool | None = None, **kw) -> RingStudy:
     """Circular optimum (``max_evals``), then from it a circular and a free-ring arm
     (``max_evals`` each); figures and ``result.json`` in ``out`` when given."""
@@ -257,11 +262,11 @@ def reproduce(rider: Rider | None = None, cadences=(60.0, 90.0, 120.0), *,
     per cadence, the best circular and the best free-ring arm over the seeds (every arm had the
     same budget); the seeds' spread is reported beside it.  Every finished optimization is saved
     under ``out/checkpoints``; ``resume=True`` reuses them, so a stopped study continues where it
-    stopped and ends with the same numbers.  ``quick``: 400 evaluations, one seed, no
+    stopped and ends with the same numbers.  ``quick``: QUICK_BUDGET evaluations, one seed, no
     sensitivity -- a report in minutes."""
     rider = rider or Rider.default()
     if quick:
-        max_evals, seeds, sensitivity = 400, 1, ()
+        max_evals, seeds, sensitivity = QUICK_BUDGET, 1, ()
     seeds = int(seeds)
     if seeds < 1:
         raise ValueError(f"seeds = {seeds} must be >= 1")
