@@ -125,7 +125,7 @@ def cmd_demo(args) -> int:
         print(f"  {ring.name}: Region 2 (30-150 deg) lasts {1e3 * (t[1] - t[0]):.1f} ms "
               f"({100 * (t[1] - t[0]) / ckc.period:.1f} % of the revolution)")
     # the main job: a quick optimization at 90 rpm (circular arm and free-ring arm)
-    from .study import convergence_note, optimal_ring
+    from .study import optimal_ring
 
     budget = args.budget
     print(f"\nQuick optimization at {cad:g} rpm (simulated annealing, {budget} evaluations per "
@@ -139,9 +139,7 @@ def cmd_demo(args) -> int:
           f"({st.gain_percent:+.2f} %): ratio {f.ratio:.3f}, major axis {ori}, n1 = {f.n1:.2f}, "
           f"n2 = {f.n2:.2f}")
     print("  (Rankin & Neptune 2008 at 90 rpm: 997.4 -> 1027.4 W, +3.0 %, ratio 1.29 at 91.8 deg)")
-    note = convergence_note(st)
-    if note:
-        print("  " + textwrap.fill(note, 96, subsequent_indent="  "))
+    _print_convergence_note(st)
     print(f"  report: {os.path.join(args.out, 'optimize_90rpm')}/")
     os.makedirs(args.out, exist_ok=True)
     fig, axs = plt.subplots(1, 2, figsize=(11.5, 5))
@@ -154,6 +152,15 @@ def cmd_demo(args) -> int:
     plt.close(fig)
     print(f"\nfigure: {path}")
     return 0
+
+
+def _print_convergence_note(st) -> None:
+    """The report's warning when the free-ring arm ended below the circular one, if it did."""
+    from .study import convergence_note
+
+    note = convergence_note(st)
+    if note:
+        print("  " + textwrap.fill(note, 96, subsequent_indent="  "))
 
 
 def _rider_from_args(args):
@@ -381,10 +388,7 @@ def cmd_optimize(args) -> int:
     ori = "-" if f.is_circular else f"{f.orientation_deg:.1f} deg"
     print(f"  optimal ring: ratio {f.ratio:.3f}, major axis {ori}, n1 = {f.n1:.3f}, "
           f"n2 = {f.n2:.3f}")
-    from .study import convergence_note
-
-    if convergence_note(st):
-        print("  " + textwrap.fill(convergence_note(st), 96, subsequent_indent="  "))
+    _print_convergence_note(st)
     print(f"  report: {args.out}/ (result.json, summary.md, optimal_ring.png, cycle_*.png)")
     return 0
 

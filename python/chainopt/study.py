@@ -200,8 +200,9 @@ def write_report(rider: Rider, st: RingStudy, out: str) -> None:
         lines.append(f"| Rankin & Neptune 2008 | {p[0]} | {p[1]} | {p[2]} | {p[3]} | {p[4]} | - |")
     lines += ["", f"Method {st.free.method}, seed {st.free.seed}; wall time "
               f"{st.circular.wall_time + st.free.wall_time:.0f} s.", ""]
-    if convergence_note(st):
-        lines += [convergence_note(st), ""]
+    note = convergence_note(st)
+    if note:
+        lines += [note, ""]
     atomic_write_text(os.path.join(out, "summary.md"), "\n".join(lines))
 
 
@@ -378,7 +379,7 @@ def _write_table1(studies, out, results=None):
         md.append(f"| {cad:g} | {st.circular.mean_crank_power:.1f} | "
                   f"{st.free.mean_crank_power:.1f} | {st.gain_percent:.2f} | {f.ratio:.3f} | "
                   f"{ori:.1f} | {p[0]} / {p[1]}, {p[2]}, {p[3]}, {p[4]} |")
-    notes = [convergence_note(st) for st in studies.values() if convergence_note(st)]
+    notes = [n for n in map(convergence_note, studies.values()) if n]
     if notes:
         md += [""] + [f"**Not converged.** {n}" for n in notes]
     if results:
