@@ -24,7 +24,8 @@ def test_simulate_json_and_files(tmp_path, capsys):
                  "--out", str(out), "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert set(d) >= {"ring", "cadence_rpm", "mean_crank_power_W", "leg_mean_power_W",
-                      "power_meter", "energy_relative_residual", "joint_range_deg", "files"}
+                      "power_meter", "energy_relative_residual", "joint_range_deg",
+                      "outside_published_range_deg", "files"}
     assert d["mean_crank_power_W"] > 100
     pm = d["power_meter"]
     assert pm["true_W"] == pytest.approx(d["mean_crank_power_W"])

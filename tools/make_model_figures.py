@@ -1,5 +1,6 @@
 """Write the model figures to docs/figures/: moment arms of every actuator over the reachable
-range, passive joint moments, and one simulated cycle at 90 rpm.
+range, passive joint moments, one simulated cycle at 90 rpm, and the joint ranges against the
+published pedaling envelope.
 
     python tools/make_model_figures.py [OUT_DIR]
 """
@@ -12,7 +13,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 import chainopt  # noqa: E402
-from chainopt.plotting import plot_cycle, plot_moment_arms, plot_passive_moments  # noqa: E402
+from chainopt.plotting import (plot_cycle, plot_joint_ranges, plot_moment_arms,  # noqa: E402
+                               plot_passive_moments)
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -32,6 +34,9 @@ def main(out=None):
     axes = plot_cycle(res)
     axes[0].figure.tight_layout()
     axes[0].figure.savefig(os.path.join(out, "simulated_cycle_90rpm.png"), dpi=110)
+    axes = plot_joint_ranges(rider, res)
+    axes[0].figure.tight_layout()
+    axes[0].figure.savefig(os.path.join(out, "joint_ranges_90rpm.png"), dpi=110)
     plt.close("all")
     print(f"mean crank power {res.mean_crank_power:.1f} W; figures in {out}")
 

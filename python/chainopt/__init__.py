@@ -12,6 +12,7 @@ Public API (SI units; angles in radians unless a name ends in ``_deg``):
 - :func:`paper_optimum` -- the paper's optimal rings at 60/90/120 rpm;
 - :mod:`chainopt.rings` -- a library of commercial and published rings (``rings.get(key)``);
 - :mod:`chainopt.export` -- manufacturable SVG / DXF drawings of a ring;
+- :mod:`chainopt.joint_ranges` -- joint angles against published pedaling ranges;
 - :mod:`chainopt.plotting` -- figures;
 - :mod:`chainopt.parallel` -- parameter studies on any executor (process pool, threads, Dask).
 """
@@ -28,7 +29,7 @@ from ._checkpoint import CheckpointError
 from .optimize import OptResult, gradient, optimize
 from . import study
 from . import parallel
-from . import export, rings
+from . import export, joint_ranges, rings
 
 __version__ = "0.1.0"
 
@@ -55,6 +56,7 @@ __all__ = [
     "concavity",
     "paper_optimum",
     "export",
+    "joint_ranges",
     "rings",
     "sundials_version",
 ]

@@ -205,6 +205,7 @@ def _design_from_args(args):
 
 def cmd_simulate(args) -> int:
     """One forward simulation: mean crank power, power-meter reading, energy balance."""
+    from . import joint_ranges
     from .simulate import simulate
 
     rider = _rider_from_args(args)
@@ -222,6 +223,8 @@ def cmd_simulate(args) -> int:
            "joint_range_deg": {n: [float(q[:, j].min()), float(q[:, j].max())]
                                for j, n in enumerate(("hip_flexion", "knee_angle",
                                                       "ankle_angle"))},
+           "outside_published_range_deg": {r.joint: r.outside_deg
+                                           for r in joint_ranges.compare(res)},
            "stats": {k: (v.tolist() if hasattr(v, "tolist") else v)
                      for k, v in res.stats.items()}}
     files = []
@@ -260,8 +263,11 @@ def cmd_simulate(args) -> int:
     print(f"  power-meter reading       {pm['time_averaged_torque_W']:8.1f} W "
           f"({pm['reading_error_percent']:+.2f} %: time-averaged torque x mean cadence)")
     print(f"  energy balance residual   {res.energy.relative_residual:.1e} of the crank work")
-    for n, (lo, hi) in out["joint_range_deg"].items():
-        print(f"  {n:25s} {lo:7.1f} .. {hi:6.1f} deg")
+    for (n, (lo, hi)), (j, off) in zip(out["joint_range_deg"].items(),
+                                       out["outside_published_range_deg"].items()):
+        where = "inside" if off == 0 else f"{off:.1f} deg outside"
+        what = "hip range of motion" if j == "hip" else f"{j} range"
+        print(f"  {n:25s} {lo:7.1f} .. {hi:6.1f} deg  ({where} the published {what})")
     for f in files:
         print(f"  wrote {f}")
     return 0

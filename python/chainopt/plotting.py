@@ -185,6 +185,7 @@ def plot_cycle(res, axes=None, *, leg: int = 0, groups=None):
     ax.plot(th, q[:, 0], label="hip flexion")
     ax.plot(th, -q[:, 1], label="knee flexion")
     ax.plot(th, q[:, 2], label="ankle dorsiflexion")
+    _envelope_lines(ax)
     ax.set_ylabel("joint angle (deg)")
     ax.legend(fontsize=8, ncol=3, loc="upper center")
     ax = axes[2]
@@ -198,6 +199,62 @@ def plot_cycle(res, axes=None, *, leg: int = 0, groups=None):
     ax.set_ylabel("activation")
     ax.set_ylim(-0.02, 1.05)
     ax.legend(fontsize=7, ncol=5, loc="upper center", bbox_to_anchor=(0.5, -0.25))
+    for a in axes:
+        a.grid(True, lw=0.3)
+        a.set_xlim(0, 360)
+        a.set_xticks(np.arange(0, 361, 45))
+    axes[-1].set_xlabel("right crank angle (deg; 0 = TDC, clockwise)")
+    return axes
+
+
+def _envelope_lines(ax, colors=("C1", "C2")):
+    """Dotted lines at the published knee and ankle envelope (chainopt.joint_ranges)."""
+    from .joint_ranges import envelope
+
+    env = envelope()
+    for name, col in zip(("knee", "ankle"), colors):
+        for i, v in enumerate(env[name]):
+            ax.axhline(v, color=col, ls=":", lw=0.9,
+                       label=f"published {name} range" if i == 0 else None)
+
+
+def plot_joint_ranges(rider, res=None, axes=None, *, bound=None):
+    """The leg's kinematic room against the published pedaling envelope, over the crank cycle.
+
+    Top: the foot (pedal) world angles that keep knee and ankle inside the envelope
+    (:func:`chainopt.joint_ranges.kinematic_bound`, shaded), the foot angle that comes closest
+    where none does, and the simulated foot angle of ``res`` (if given).  Bottom: the least
+    envelope violation any foot angle allows -- a lower bound for every excitation -- and the
+    simulated cycle's violation.  Returns the two axes."""
+    import matplotlib.pyplot as plt
+
+    from .joint_ranges import kinematic_bound, to_convention, violation
+
+    if axes is None:
+        _, axes = plt.subplots(2, 1, figsize=(7.5, 6.0), sharex=True)
+    kb = bound if bound is not None else kinematic_bound(rider)
+    th = kb.crank_angle_deg
+    ax = axes[0]
+    ax.fill_between(th, kb.feasible_lo_deg, kb.feasible_hi_deg, color="C2", alpha=0.3,
+                    lw=0, label="foot angles inside the envelope")
+    none = np.isnan(kb.feasible_lo_deg)
+    ax.plot(th[none], kb.pedal_angle_deg[none], "x", color="C3", ms=5,
+            label="none: least-violation foot angle")
+    ax1 = axes[1]
+    ax1.plot(th, kb.min_violation_deg, color="C3", lw=1.6,
+             label=f"least possible (max {kb.worst_deg:.1f} deg at {kb.worst_at_deg:.0f} deg)")
+    if res is not None:
+        c, tr = _cycle_axes(res)
+        ax.plot(tr, np.degrees(res.pedal_angle[c, 0]), color="k", lw=1.2,
+                label="simulated foot angle")
+        v = violation(to_convention(res.joint_angles[c, 0]))
+        ax1.plot(tr, v, color="k", lw=1.2, label=f"simulated (max {v.max():.1f} deg)")
+    ax.set_ylabel("foot world angle (deg, + toe up)")
+    ax.legend(fontsize=8, loc="lower left")
+    ax.set_title("Knee 20-113 deg flexion, ankle 10 PF - 25 DF (published pedaling envelope)",
+                 fontsize=9)
+    ax1.set_ylabel("outside the envelope (deg)")
+    ax1.legend(fontsize=8, loc="upper center")
     for a in axes:
         a.grid(True, lw=0.3)
         a.set_xlim(0, 360)

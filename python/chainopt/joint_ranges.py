@@ -1,0 +1,186 @@
+"""Joint angles of a simulation against published pedaling ranges, and what the geometry allows.
+
+Published ranges (``data/pedaling_joint_ranges.json``, sources cited there): Ericson, Nisell &
+Nemeth (1988), the Sensors 2021 bike-fit table, Priego Quesada et al. (2016) and BMC Musculoskelet
+Disord 22:1044 (2021).  Their widest extremes form the envelope the checks use:
+knee flexion 20..113 deg, ankle 10 deg plantarflexion .. 25 deg dorsiflexion, hip range of motion
+at most 43.9 deg (the hip's absolute angle depends on the posture, so only its range is compared).
+
+Conventions here: hip flexion +, knee **flexion** + (the negative of gait2392's ``knee_angle``),
+ankle dorsiflexion +, all in degrees.
+
+:func:`kinematic_bound` answers a question the simulation cannot: with the crank at angle theta the
+leg has one free coordinate, the foot (pedal) angle, so the joint angles at theta are a one-
+parameter family.  The smallest envelope violation over that family, maximized over the cycle,
+is a lower bound on the violation of *every* simulated cycle of that rider, whatever the
+excitation: a rider whose bound is positive cannot pedal inside the envelope at all.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+RANGES_PATH = Path(__file__).resolve().parent / "data" / "pedaling_joint_ranges.json"
+JOINTS = ("hip", "knee", "ankle")
+
+
+@lru_cache(maxsize=1)
+def _data() -> dict:
+    with open(RANGES_PATH, encoding="utf-8") as fh:
+        return json.load(fh)
+
+
+def published() -> dict:
+    """The published ranges by source (a copy of the data file's ``sources``)."""
+    return json.loads(json.dumps(_data()["sources"]))
+
+
+def envelope() -> dict:
+    """``{"knee": (lo, hi), "ankle": (lo, hi), "hip_rom_max": r}`` in degrees."""
+    e = _data()["envelope"]
+    return {"knee": tuple(e["knee"]), "ankle": tuple(e["ankle"]),
+            "hip_rom_max": float(e["hip_rom_max"])}
+
+
+def to_convention(q_rad) -> np.ndarray:
+    """gait2392 joint angles (..., 3) [rad] -> (hip flexion, knee flexion, ankle dorsiflexion)
+    [deg]."""
+    q = np.degrees(np.asarray(q_rad, float))
+    return np.stack([q[..., 0], -q[..., 1], q[..., 2]], axis=-1)
+
+
+def violation(angles_deg, env=None) -> np.ndarray:
+    """Degrees by which (hip, knee flexion, ankle) angles (..., 3) leave the knee and ankle
+    envelope, summed over the two joints (0 inside)."""
+    env = env or envelope()
+    a = np.asarray(angles_deg, float)
+    out = np.zeros(a.shape[:-1])
+    for j, name in ((1, "knee"), (2, "ankle")):
+        lo, hi = env[name]
+        out = out + np.maximum(0.0, lo - a[..., j]) + np.maximum(0.0, a[..., j] - hi)
+    return out
+
+
+@dataclass(frozen=True)
+class RangeRow:
+    """One joint of :func:`compare`: simulated extremes and range of motion [deg], the envelope
+    (lo, hi) of the angle -- for the hip (None, largest range of motion) -- and how far outside it
+    the simulation goes (0 inside)."""
+    joint: str
+    min: float
+    max: float
+    rom: float
+    envelope: tuple
+    outside_deg: float
+
+
+def compare(res, leg: int = 0) -> list:
+    """The analysed cycle of a :class:`~chainopt.SimResult` against the envelope: a
+    :class:`RangeRow` per joint (hip compared by its range of motion only)."""
+    a = to_convention(res.joint_angles[res.cycle(), leg])
+    env = envelope()
+    rows = []
+    for j, name in enumerate(JOINTS):
+        lo, hi, rom = float(a[:, j].min()), float(a[:, j].max()), float(np.ptp(a[:, j]))
+        if name == "hip":
+            e = (None, env["hip_rom_max"])          # range of motion only
+            out = max(0.0, rom - env["hip_rom_max"])
+        else:
+            e = env[name]
+            out = max(0.0, e[0] - lo) + max(0.0, hi - e[1])
+        rows.append(RangeRow(name, lo, hi, rom, e, out))
+    return rows
+
+
+def inside(res, leg: int = 0) -> bool:
+    """True when every joint of the analysed cycle is inside the envelope."""
+    return all(r.outside_deg == 0.0 for r in compare(res, leg))
+
+
+@dataclass(frozen=True)
+class KinematicBound:
+    """Result of :func:`kinematic_bound`, per crank angle (right crank, deg): the least envelope
+    violation any foot angle gives (``min_violation_deg``), the foot world angle that gives it,
+    and the joint angles there; ``feasible_lo_deg`` / ``feasible_hi_deg`` bound the foot angles on
+    the scan grid that are inside the envelope (NaN where none is); ``worst_deg`` is the maximum
+    of ``min_violation_deg`` over the cycle, ``worst_at_deg`` where."""
+    crank_angle_deg: np.ndarray
+    min_violation_deg: np.ndarray
+    pedal_angle_deg: np.ndarray
+    angles_deg: np.ndarray
+    feasible_lo_deg: np.ndarray
+    feasible_hi_deg: np.ndarray
+    worst_deg: float
+    worst_at_deg: float
+
+    @property
+    def feasible(self) -> bool:
+        """True when some foot motion keeps the knee and ankle inside the envelope all cycle."""
+        return self.worst_deg == 0.0
+
+
+def _leg_angles(rider, theta, beta):
+    return to_convention(rider.joint_angles(theta, beta))
+
+
+def kinematic_bound(rider, crank_angles_deg=None, *, env=None,
+                    pedal_range_deg=(-100.0, 60.0), grid_deg: float = 1.0) -> KinematicBound:
+    """Least envelope violation reachable at each crank angle by choosing the foot angle.
+
+    For each crank angle (default every 5 deg) the foot world angle is scanned over
+    ``pedal_range_deg`` on a ``grid_deg`` grid, then refined by golden-section search
+    (to 1e-6 deg) around the best grid point; foot angles at which the leg cannot reach are
+    skipped.  The refinement makes the bound exact for a violation that is unimodal within one
+    grid cell either side of the best grid point."""
+    env = env or envelope()
+    th = np.arange(0.0, 360.0, 5.0) if crank_angles_deg is None else \
+        np.asarray(crank_angles_deg, float).ravel()
+    grid = np.arange(pedal_range_deg[0], pedal_range_deg[1] + 0.5 * grid_deg, grid_deg)
+    n = len(th)
+    best_v = np.full(n, np.inf)
+    best_b = np.full(n, np.nan)
+    best_q = np.full((n, 3), np.nan)
+    flo = np.full(n, np.nan)
+    fhi = np.full(n, np.nan)
+    gr = (math.sqrt(5.0) - 1.0) / 2.0
+
+    def f(t, b):
+        q = _leg_angles(rider, t, math.radians(b))
+        if np.isnan(q).any():
+            return math.inf, q
+        return float(violation(q, env)), q
+
+    for i, tdeg in enumerate(th):
+        t = math.radians(tdeg)
+        vals = np.array([f(t, b)[0] for b in grid])
+        if not np.isfinite(vals).any():
+            continue
+        k = int(np.argmin(vals))
+        ok = grid[vals == 0.0]
+        if ok.size:
+            flo[i], fhi[i] = ok.min(), ok.max()
+        lo = grid[max(k - 1, 0)]
+        hi = grid[min(k + 1, len(grid) - 1)]
+        c, d = hi - gr * (hi - lo), lo + gr * (hi - lo)
+        fc, fd = f(t, c)[0], f(t, d)[0]
+        while hi - lo > 1e-6:                                   # golden-section search
+            if fc <= fd:
+                hi, d, fd = d, c, fc
+                c = hi - gr * (hi - lo)
+                fc = f(t, c)[0]
+            else:
+                lo, c, fc = c, d, fd
+                d = lo + gr * (hi - lo)
+                fd = f(t, d)[0]
+        cands = [(vals[k], grid[k]), (fc, c), (fd, d)]
+        v, b = min(cands, key=lambda x: x[0])
+        best_v[i], best_b[i] = v, b
+        best_q[i] = f(t, b)[1]
+    w = int(np.argmax(best_v))
+    return KinematicBound(th, best_v, best_b, best_q, flo, fhi, float(best_v[w]), float(th[w]))
