@@ -199,12 +199,17 @@ def plot_cycle(res, axes=None, *, leg: int = 0, groups=None):
     ax.set_ylabel("activation")
     ax.set_ylim(-0.02, 1.05)
     ax.legend(fontsize=7, ncol=5, loc="upper center", bbox_to_anchor=(0.5, -0.25))
+    _crank_axis(axes)
+    return axes
+
+
+def _crank_axis(axes):
+    """Grid and a 0-360 deg crank-angle axis on every panel, labelled on the last."""
     for a in axes:
         a.grid(True, lw=0.3)
         a.set_xlim(0, 360)
         a.set_xticks(np.arange(0, 361, 45))
     axes[-1].set_xlabel("right crank angle (deg; 0 = TDC, clockwise)")
-    return axes
 
 
 def _envelope_lines(ax, colors=("C1", "C2")):
@@ -255,11 +260,7 @@ def plot_joint_ranges(rider, res=None, axes=None, *, bound=None):
                  fontsize=9)
     ax1.set_ylabel("outside the envelope (deg)")
     ax1.legend(fontsize=8, loc="upper center")
-    for a in axes:
-        a.grid(True, lw=0.3)
-        a.set_xlim(0, 360)
-        a.set_xticks(np.arange(0, 361, 45))
-    axes[-1].set_xlabel("right crank angle (deg; 0 = TDC, clockwise)")
+    _crank_axis(axes)
     return axes
 
 
