@@ -117,3 +117,31 @@ def test_default_rider_cannot_pedal_inside_the_envelope():
     for d in (rider.saddle_distance - 0.01, rider.saddle_distance + 0.01):
         r = rider.with_(hip_x=-d * math.cos(a), hip_y=d * math.sin(a))
         assert J.kinematic_bound(r, np.arange(0, 360, 10.0)).worst_deg > kb.worst_deg
+
+
+@pytest.mark.parametrize("kw", [{"crank_angles_deg": []}, {"crank_angles_deg": [float("nan")]},
+                                {"crank_angles_deg": "0"}, {"grid_deg": 0.0},
+                                {"pedal_range_deg": (10.0, -10.0)},
+                                {"pedal_range_deg": (0.0, 1.0, 2.0)}])
+def test_bound_rejects_bad_arguments(kw):
+    with pytest.raises((TypeError, ValueError)):
+        J.kinematic_bound(Rider.default(), **kw)
+
+
+def test_plot_joint_ranges(default_cycle):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from chainopt.plotting import plot_joint_ranges
+
+    rider, res = default_cycle
+    kb = J.kinematic_bound(rider)
+    axes = plot_joint_ranges(rider, res, bound=kb)
+    assert len(axes) == 2
+    # the bound curve and the simulated violation are drawn with the bound's numbers
+    y = axes[1].lines[0].get_ydata()
+    assert np.allclose(y, kb.min_violation_deg)
+    assert axes[1].lines[1].get_ydata().max() > kb.worst_deg
+    plt.close(axes[0].figure)

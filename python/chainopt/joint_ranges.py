@@ -26,6 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from . import _validate as V
+
 RANGES_PATH = Path(__file__).resolve().parent / "data" / "pedaling_joint_ranges.json"
 JOINTS = ("hip", "knee", "ankle")
 
@@ -140,8 +142,15 @@ def kinematic_bound(rider, crank_angles_deg=None, *, env=None,
     grid cell either side of the best grid point."""
     env = env or envelope()
     th = np.arange(0.0, 360.0, 5.0) if crank_angles_deg is None else \
-        np.asarray(crank_angles_deg, float).ravel()
-    grid = np.arange(pedal_range_deg[0], pedal_range_deg[1] + 0.5 * grid_deg, grid_deg)
+        V.real_array("crank_angles_deg", crank_angles_deg).ravel()
+    if not np.isfinite(th).all() or th.size == 0:
+        raise ValueError("crank_angles_deg must be one or more finite angles [deg]")
+    step = V.real("grid_deg", grid_deg, lo=0.01, hi=30.0)
+    pr = V.real_array("pedal_range_deg", pedal_range_deg)
+    if pr.shape != (2,) or not (np.isfinite(pr).all() and pr[0] + step <= pr[1]):
+        raise ValueError(f"pedal_range_deg must be (lo, hi) with lo + grid_deg <= hi [deg], "
+                         f"got {pedal_range_deg!r}")
+    grid = np.arange(pr[0], pr[1] + 0.5 * step, step)
     n = len(th)
     best_v = np.full(n, np.inf)
     best_b = np.full(n, np.nan)
