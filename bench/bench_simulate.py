@@ -37,6 +37,27 @@ def rhs_cost(rider, ring, exc, rpm):
     return statistics.median(times)
 
 
+def split(rider, exc, us, args):
+    """Where the time of one 90-rpm circular simulation goes: the model evaluations (right-hand
+    sides, the Jacobian's two difference columns and its one evaluation with derivatives, each
+    priced at one timed right-hand side) against the rest (CVODES' step control, Newton
+    iterations and vector operations, the arrow linear solve, the Python call)."""
+    ring = chainopt.Chainring.circular()
+    walls = []
+    for _ in range(args.repeat):
+        t0 = time.perf_counter()
+        res = chainopt.simulate(rider, ring, exc, cadence_rpm=90.0, record=False,
+                                rtol=args.rtol, atol=args.rtol)
+        walls.append(time.perf_counter() - t0)
+    st = res.stats
+    nev = sum(st["nrhs"]) + sum(st["nrhs_jac"]) + sum(st["njac"])
+    wall = 1e3 * statistics.median(walls)
+    model = nev * us * 1e-3
+    print(f"where the time goes (90 rpm, circular, both legs): {wall:.1f} ms = {nev} model "
+          f"evaluations x {us:.2f} us = {model:.1f} ms + {wall - model:.1f} ms outside the model "
+          f"(CVODES, linear solve, call) over {sum(st['nsteps'])} steps")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=15)
@@ -71,6 +92,7 @@ def main():
                       f"{statistics.mean(st['njac']):8.0f} {res.mean_crank_power:8.1f}")
     us = 1e6 * rhs_cost(rider, chainopt.Chainring.circular(), exc, 90.0)
     print(f"\none leg right-hand side (15 actuators, timed in C): {us:.2f} us")
+    split(rider, exc, us, args)
     rec = chainopt.simulate(rider, chainopt.Chainring.circular(), exc, cadence_rpm=90)
     nbytes = sum(getattr(rec, f).nbytes for f in rec.__dataclass_fields__
                  if isinstance(getattr(rec, f), np.ndarray))
