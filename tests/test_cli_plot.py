@@ -125,6 +125,18 @@ def test_reproduce_command_writes_table1_and_figures(tmp_path, capsys):
     kl = res["cadences"]["90.0"]["knee_loads"]
     assert len(kl["circular"]["compression"]["impulse_Ns"]) == 4
     assert kl["circular"]["compression"]["peak_N"] > 0
+    # joint ranges of the optima, in results.json and in the summary
+    assert (out / "joint_ranges.png").exists()
+    jr = res["cadences"]["90.0"]["joint_ranges_deg"]["free"]
+    assert set(jr) == {"hip", "knee", "ankle"}
+    for j in jr.values():
+        assert j["max"] - j["min"] == pytest.approx(j["rom"])
+        assert j["outside_deg"] >= 0
+    assert res["joint_range_bound_deg"]["worst"] == pytest.approx(4.12, abs=0.05)
+    summary = (out / "summary.md").read_text()
+    assert "## Joint ranges of the optima" in summary
+    assert f"{jr['knee']['min']:.1f}-{jr['knee']['max']:.1f}" in summary
+    assert res["optimizations_wall_time_s"] > 0
 
 
 def test_region_work_sums_to_the_musculotendon_work():

@@ -417,8 +417,8 @@ def cmd_reproduce(args) -> int:
     else:
         with open(os.path.join(args.out, "summary.md")) as fh:
             print(fh.read())
-        print(f"report: {args.out}/ (results.json, table1.csv, summary.md, fig3..fig7 PNG); "
-              f"{res['wall_time_s']:.0f} s")
+        print(f"report: {args.out}/ (results.json, table1.csv, summary.md; Figs. 3-7, knee "
+              f"loads and joint ranges as PNG); {res['wall_time_s']:.0f} s")
     return 0
 
 

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._checkpoint import atomic_write_text
+from . import joint_ranges
 from .chainring import Chainring
 from .design import DesignSpace
 from .optimize import OptResult, optimize
@@ -318,6 +319,10 @@ def reproduce(rider: Rider | None = None, cadences=(60.0, 90.0, 120.0), *,
     results = {"method": method, "budget_per_optimization": max_evals, "seed": seed,
                "seeds": [seed + 100 * k for k in range(seeds)],
                "wall_time_s": time.perf_counter() - t0,
+               "optimizations_wall_time_s": sum(
+                   o.wall_time for st in [*(r for rs in runs.values() for r in rs),
+                                          *sens_runs.values()]
+                   for o in (st.circular_first, st.circular, st.free)),
                "cadences": {str(c): st.as_dict() for c, st in studies.items()},
                "sensitivity_90rpm": sens}
     for cad, rs in runs.items():
@@ -346,6 +351,12 @@ def reproduce(rider: Rider | None = None, cadences=(60.0, 90.0, 120.0), *,
             kl[f"{part}_impulse_change_percent"] = [
                 100.0 * (f / c - 1.0) if abs(c) > 1e-9 else None for c, f in zip(ci, fi)]
         results["cadences"][str(cad)]["knee_loads"] = kl
+        results["cadences"][str(cad)]["joint_ranges_deg"] = {
+            k: {r.joint: {"min": r.min, "max": r.max, "rom": r.rom,
+                          "outside_deg": r.outside_deg} for r in joint_ranges.compare(v)}
+            for k, v in s_.items()}
+    kb = joint_ranges.kinematic_bound(rider)
+    results["joint_range_bound_deg"] = {"worst": kb.worst_deg, "at_crank_angle": kb.worst_at_deg}
     _atomic_json(os.path.join(out, "results.json"), results)
     _write_table1(studies, out, results)
     _reproduce_figures(rider, studies, sims, out)
@@ -362,10 +373,13 @@ def _write_table1(studies, out, results=None):
             "paper_orientation_deg,evaluations,wall_time_s"]
     md = ["# Table 1: chainopt beside Rankin & Neptune (2008)", ""]
     if results:
+        opt_min = results.get("optimizations_wall_time_s")
         md += [f"Method `{results['method']}`, {results['budget_per_optimization']} evaluations "
-               f"per optimization, seeds {results['seeds']}; study wall time "
-               f"{results['wall_time_s'] / 60:.1f} min (this run's part; resumed parts are "
-               "counted by their own optimizations below).", ""]
+               f"per optimization, seeds {results['seeds']}; wall time of this run "
+               f"{results['wall_time_s'] / 60:.1f} min"
+               + (f", of the study's optimizations {opt_min / 60:.1f} min (resumed ones counted "
+                  "by their own times, listed below)." if opt_min is not None else ".")]
+        md += [""]
     md += ["| rpm | circular W | optimal W | % increase | ratio | orientation deg | paper: circular"
            " / optimal W, %, ratio, orientation |", "| --- | --- | --- | --- | --- | --- | --- |"]
     for cad, st in studies.items():
@@ -412,6 +426,7 @@ def _write_table1(studies, out, results=None):
             for part in ("compression", "shear"):
                 ch = c["knee_loads"][f"{part}_impulse_change_percent"]
                 md.append(f"| {float(cad):g} | {part} | " + " | ".join(_f(v) for v in ch) + " |")
+        md += _joint_range_section(results)
         md += ["", "## Optimizations (evaluations, failed simulations, wall time)", "",
                "| rpm | seed | arm | evaluations | failed | wall s | W |",
                "| --- | --- | --- | --- | --- | --- | --- |"]
@@ -423,6 +438,34 @@ def _write_table1(studies, out, results=None):
                               f"{o['mean_crank_power_W']:.1f} |")
     atomic_write_text(os.path.join(out, "table1.csv"), "\n".join(rows) + "\n")
     atomic_write_text(os.path.join(out, "summary.md"), "\n".join(md) + "\n")
+
+
+def _joint_range_section(results) -> list:
+    """summary.md lines: the optima's joint ranges (right leg) against the published envelope
+    (:mod:`chainopt.joint_ranges`) and the rider's kinematic bound."""
+    cads = [c for c in results["cadences"].values() if "joint_ranges_deg" in c]
+    if not cads:
+        return []
+    env = joint_ranges.envelope()
+    b = results.get("joint_range_bound_deg", {})
+    md = ["", "## Joint ranges of the optima (right leg, analysed cycle)", "",
+          f"Published envelope: knee flexion {env['knee'][0]:g}-{env['knee'][1]:g} deg, ankle "
+          f"{-env['ankle'][0]:g} deg plantarflexion to {env['ankle'][1]:g} deg dorsiflexion, hip "
+          f"range of motion up to {env['hip_rom_max']:g} deg (`chainopt.joint_ranges`). "
+          + (f"No excitation can keep this rider inside it: the least violation any foot motion "
+             f"allows is {b['worst']:.1f} deg, at {b['at_crank_angle']:.0f} deg crank angle."
+             if b.get("worst", 0) > 0 else ""), "",
+          "| rpm | ring | hip deg (range) | knee flexion deg | ankle deg (+ dorsiflexion) | "
+          "outside: hip range / knee / ankle deg |", "| --- | --- | --- | --- | --- | --- |"]
+    for cad, c in results["cadences"].items():
+        for arm, label in (("circular", "circular"), ("free", "optimal")):
+            j = c["joint_ranges_deg"][arm]
+            h, k, a = j["hip"], j["knee"], j["ankle"]
+            md.append(f"| {float(cad):g} | {label} | {h['min']:.1f}-{h['max']:.1f} "
+                      f"({h['rom']:.1f}) | {k['min']:.1f}-{k['max']:.1f} | "
+                      f"{a['min']:.1f} to {a['max']:.1f} | {h['outside_deg']:.1f} / "
+                      f"{k['outside_deg']:.1f} / {a['outside_deg']:.1f} |")
+    return md
 
 
 def _reproduce_figures(rider, studies, sims, out):
@@ -524,6 +567,36 @@ def _reproduce_figures(rider, studies, sims, out):
     axs[1].set_xlim(0, 360)
     fig.tight_layout()
     fig.savefig(os.path.join(out, "knee_loads.png"), dpi=110)
+    plt.close(fig)
+    # joint angles of the optima at every cadence against the published envelope
+    fig, axs = plt.subplots(1, len(sims), figsize=(5.2 * len(sims), 4.2), sharey=True,
+                            squeeze=False)
+    env = joint_ranges.envelope()
+    for ax, (cad, s) in zip(axs[0], sims.items()):
+        for label, ls in (("circular", "-."), ("free", "-")):
+            r = s[label]
+            c = r.cycle()
+            t = np.mod(np.degrees(r.crank_angle[c]), 360.0)
+            o = np.argsort(t)
+            a = joint_ranges.to_convention(r.joint_angles[c, 0])[o]
+            for j, (name, col) in enumerate((("hip flexion", "C0"), ("knee flexion", "C1"),
+                                             ("ankle dorsiflexion", "C2"))):
+                ax.plot(t[o], a[:, j], color=col, ls=ls,
+                        label=f"{name}, {'optimal' if label == 'free' else label}")
+        for name, col in (("knee", "C1"), ("ankle", "C2")):
+            for v in env[name]:
+                ax.axhline(v, color=col, ls=":", lw=0.9)
+        ax.set_title(f"{cad:g} rpm")
+        ax.set_xlim(0, 360)
+        ax.set_xticks(np.arange(0, 361, 90))
+        ax.set_xlabel("crank angle (deg)")
+        ax.grid(True, lw=0.3)
+    axs[0][0].set_ylabel("joint angle (deg)")
+    axs[0][0].legend(fontsize=7, ncol=2)
+    fig.suptitle("Joint angles of the optima, right leg (dash-dot: circular ring; dotted: "
+                 "published knee and ankle envelope)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(os.path.join(out, "joint_ranges.png"), dpi=110)
     plt.close(fig)
     # Fig. 7: normalized fiber velocity and length, VAS, GMAX, GAS, SOL
     fig, axs = plt.subplots(2, 4, figsize=(16, 6.5), sharex=True)
