@@ -108,7 +108,9 @@ def test_default_rider_cannot_pedal_inside_the_envelope():
     a 175-mm crank and the spindle under the first metatarsal head, no foot motion keeps knee and
     ankle inside the published envelope near top dead centre; the least violation is 4.1 deg at
     340 deg.  Moving the saddle along the seat tube only makes it worse (0.75 m: 5.9 deg,
-    0.77 m: 6.4 deg).  When the default rider changes, this test says so."""
+    0.77 m: 6.4 deg); the seatings that free knee and ankle force the hip's range of motion
+    above the published one (test_hip_range_bound_holds_for_admissible_foot_paths).  When the
+    default rider changes, this test says so."""
     rider = Rider.default()
     kb = J.kinematic_bound(rider)
     assert kb.worst_deg == pytest.approx(4.12, abs=0.05)
@@ -145,3 +147,23 @@ def test_plot_joint_ranges(default_cycle):
     assert np.allclose(y, kb.min_violation_deg)
     assert axes[1].lines[1].get_ydata().max() > kb.worst_deg
     plt.close(axes[0].figure)
+
+
+def test_hip_range_bound_holds_for_admissible_foot_paths():
+    """Where knee and ankle can stay inside (a mid-foot, deep spindle), every foot path that does
+    so has a hip range of motion of at least hip_rom_lower_deg: check it on three such paths."""
+    r0 = Rider.default()
+    a = math.radians(r0.seat_tube_angle_deg)
+    rider = r0.with_(spindle_x=0.10, spindle_y=-0.06, hip_x=-0.75 * math.cos(a),
+                     hip_y=0.75 * math.sin(a))
+    kb = J.kinematic_bound(rider)
+    assert kb.feasible
+    assert kb.hip_rom_lower_deg > J.envelope()["hip_rom_max"]      # the documented finding
+    for pick in (kb.feasible_lo_deg, kb.feasible_hi_deg,
+                 np.where(np.arange(kb.crank_angle_deg.size) % 2, kb.feasible_lo_deg,
+                          kb.feasible_hi_deg)):
+        q = np.array([J.to_convention(rider.joint_angles(math.radians(t), math.radians(b)))
+                      for t, b in zip(kb.crank_angle_deg, pick)])
+        assert np.all(J.violation(q) == 0.0)
+        assert np.ptp(q[:, 0]) >= kb.hip_rom_lower_deg - 1e-9
+    assert math.isnan(J.kinematic_bound(r0).hip_rom_lower_deg)      # infeasible: no hip bound

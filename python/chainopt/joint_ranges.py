@@ -13,7 +13,9 @@ ankle dorsiflexion +, all in degrees.
 leg has one free coordinate, the foot (pedal) angle, so the joint angles at theta are a one-
 parameter family.  The smallest envelope violation over that family, maximized over the cycle,
 is a lower bound on the violation of *every* simulated cycle of that rider, whatever the
-excitation: a rider whose bound is positive cannot pedal inside the envelope at all.
+excitation: a rider whose bound is positive cannot pedal inside the envelope at all.  Where it
+is zero, :attr:`KinematicBound.hip_rom_lower_deg` bounds the hip's range of motion of every cycle
+that keeps knee and ankle inside.
 """
 
 from __future__ import annotations
@@ -120,6 +122,19 @@ class KinematicBound:
     feasible_hi_deg: np.ndarray
     worst_deg: float
     worst_at_deg: float
+    hip_lo_deg: np.ndarray = None
+    hip_hi_deg: np.ndarray = None
+
+    @property
+    def hip_rom_lower_deg(self) -> float:
+        """Least hip range of motion of any cycle that keeps knee and ankle inside the envelope:
+        max over crank angles of the lowest admissible hip angle minus min of the highest
+        (NaN unless :attr:`feasible`).  Every such cycle has hip(theta) in [hip_lo, hip_hi], so
+        its range is at least this; on the scan grid, good to the hip's change over one grid
+        step of the foot angle."""
+        if not self.feasible or self.hip_lo_deg is None:
+            return float("nan")
+        return float(np.nanmax(self.hip_lo_deg) - np.nanmin(self.hip_hi_deg))
 
     @property
     def feasible(self) -> bool:
@@ -157,6 +172,8 @@ def kinematic_bound(rider, crank_angles_deg=None, *, env=None,
     best_q = np.full((n, 3), np.nan)
     flo = np.full(n, np.nan)
     fhi = np.full(n, np.nan)
+    hlo = np.full(n, np.nan)
+    hhi = np.full(n, np.nan)
     gr = (math.sqrt(5.0) - 1.0) / 2.0
 
     def f(t, b):
@@ -167,13 +184,16 @@ def kinematic_bound(rider, crank_angles_deg=None, *, env=None,
 
     for i, tdeg in enumerate(th):
         t = math.radians(tdeg)
-        vals = np.array([f(t, b)[0] for b in grid])
+        scan = [f(t, b) for b in grid]
+        vals = np.array([v for v, _ in scan])
         if not np.isfinite(vals).any():
             continue
         k = int(np.argmin(vals))
-        ok = grid[vals == 0.0]
-        if ok.size:
-            flo[i], fhi[i] = ok.min(), ok.max()
+        ok = vals == 0.0
+        if ok.any():
+            flo[i], fhi[i] = grid[ok].min(), grid[ok].max()
+            hips = [q[0] for (v, q), inside in zip(scan, ok) if inside]
+            hlo[i], hhi[i] = min(hips), max(hips)
         lo = grid[max(k - 1, 0)]
         hi = grid[min(k + 1, len(grid) - 1)]
         c, d = hi - gr * (hi - lo), lo + gr * (hi - lo)
@@ -192,4 +212,5 @@ def kinematic_bound(rider, crank_angles_deg=None, *, env=None,
         best_v[i], best_b[i] = v, b
         best_q[i] = f(t, b)[1]
     w = int(np.argmax(best_v))
-    return KinematicBound(th, best_v, best_b, best_q, flo, fhi, float(best_v[w]), float(th[w]))
+    return KinematicBound(th, best_v, best_b, best_q, flo, fhi, float(best_v[w]), float(th[w]),
+                          hlo, hhi)
