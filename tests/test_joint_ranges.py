@@ -167,3 +167,11 @@ def test_hip_range_bound_holds_for_admissible_foot_paths():
         assert np.all(J.violation(q) == 0.0)
         assert np.ptp(q[:, 0]) >= kb.hip_rom_lower_deg - 1e-9
     assert math.isnan(J.kinematic_bound(r0).hip_rom_lower_deg)      # infeasible: no hip bound
+
+
+def test_report_sentence_of_the_bound():
+    from chainopt.study import _bound_sentence
+
+    assert _bound_sentence({"worst": 0.0, "at_crank_angle": 0.0}) == ""
+    assert "4.1 deg, at 340 deg" in _bound_sentence({"worst": 4.12, "at_crank_angle": 340.0})
+    assert "cannot reach" in _bound_sentence({"worst": math.inf, "at_crank_angle": 160.0})

@@ -440,6 +440,17 @@ def _write_table1(studies, out, results=None):
     atomic_write_text(os.path.join(out, "summary.md"), "\n".join(md) + "\n")
 
 
+def _bound_sentence(b: dict) -> str:
+    w = b.get("worst")
+    if w is None or w == 0:
+        return ""
+    if not math.isfinite(w):
+        return (f"At {b['at_crank_angle']:.0f} deg crank angle this rider's foot cannot reach the "
+                "pedal at any scanned foot angle.")
+    return (f"No excitation can keep this rider inside it: the least violation any foot motion "
+            f"allows is {w:.1f} deg, at {b['at_crank_angle']:.0f} deg crank angle.")
+
+
 def _joint_range_section(results) -> list:
     """summary.md lines: the optima's joint ranges (right leg) against the published envelope
     (:mod:`chainopt.joint_ranges`) and the rider's kinematic bound."""
@@ -452,9 +463,7 @@ def _joint_range_section(results) -> list:
           f"Published envelope: knee flexion {env['knee'][0]:g}-{env['knee'][1]:g} deg, ankle "
           f"{-env['ankle'][0]:g} deg plantarflexion to {env['ankle'][1]:g} deg dorsiflexion, hip "
           f"range of motion up to {env['hip_rom_max']:g} deg (`chainopt.joint_ranges`). "
-          + (f"No excitation can keep this rider inside it: the least violation any foot motion "
-             f"allows is {b['worst']:.1f} deg, at {b['at_crank_angle']:.0f} deg crank angle."
-             if b.get("worst", 0) > 0 else ""), "",
+          + _bound_sentence(b), "",
           "| rpm | ring | hip deg (range) | knee flexion deg | ankle deg (+ dorsiflexion) | "
           "outside: hip range / knee / ankle deg |", "| --- | --- | --- | --- | --- | --- |"]
     for cad, c in results["cadences"].items():
