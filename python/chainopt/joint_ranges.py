@@ -112,7 +112,8 @@ class KinematicBound:
     """Result of :func:`kinematic_bound`, per crank angle (right crank, deg): the least envelope
     violation any foot angle gives (``min_violation_deg``), the foot world angle that gives it,
     and the joint angles there; ``feasible_lo_deg`` / ``feasible_hi_deg`` bound the foot angles on
-    the scan grid that are inside the envelope (NaN where none is); ``worst_deg`` is the maximum
+    the scan grid that are inside the envelope (NaN where none is), ``hip_lo_deg`` /
+    ``hip_hi_deg`` the hip angles over those foot angles; ``worst_deg`` is the maximum
     of ``min_violation_deg`` over the cycle, ``worst_at_deg`` where."""
     crank_angle_deg: np.ndarray
     min_violation_deg: np.ndarray
@@ -120,10 +121,10 @@ class KinematicBound:
     angles_deg: np.ndarray
     feasible_lo_deg: np.ndarray
     feasible_hi_deg: np.ndarray
+    hip_lo_deg: np.ndarray
+    hip_hi_deg: np.ndarray
     worst_deg: float
     worst_at_deg: float
-    hip_lo_deg: np.ndarray = None
-    hip_hi_deg: np.ndarray = None
 
     @property
     def hip_rom_lower_deg(self) -> float:
@@ -132,7 +133,7 @@ class KinematicBound:
         (NaN unless :attr:`feasible`).  Every such cycle has hip(theta) in [hip_lo, hip_hi], so
         its range is at least this; on the scan grid, good to the hip's change over one grid
         step of the foot angle."""
-        if not self.feasible or self.hip_lo_deg is None:
+        if not self.feasible:
             return float("nan")
         return float(np.nanmax(self.hip_lo_deg) - np.nanmin(self.hip_hi_deg))
 
@@ -140,10 +141,6 @@ class KinematicBound:
     def feasible(self) -> bool:
         """True when some foot motion keeps the knee and ankle inside the envelope all cycle."""
         return self.worst_deg == 0.0
-
-
-def _leg_angles(rider, theta, beta):
-    return to_convention(rider.joint_angles(theta, beta))
 
 
 def kinematic_bound(rider, crank_angles_deg=None, *, env=None,
@@ -177,7 +174,7 @@ def kinematic_bound(rider, crank_angles_deg=None, *, env=None,
     gr = (math.sqrt(5.0) - 1.0) / 2.0
 
     def f(t, b):
-        q = _leg_angles(rider, t, math.radians(b))
+        q = to_convention(rider.joint_angles(t, math.radians(b)))
         if np.isnan(q).any():
             return math.inf, q
         return float(violation(q, env)), q
@@ -194,6 +191,8 @@ def kinematic_bound(rider, crank_angles_deg=None, *, env=None,
             flo[i], fhi[i] = grid[ok].min(), grid[ok].max()
             hips = [q[0] for (v, q), inside in zip(scan, ok) if inside]
             hlo[i], hhi[i] = min(hips), max(hips)
+            best_v[i], best_b[i], best_q[i] = 0.0, grid[k], scan[k][1]
+            continue                            # inside: nothing lower to refine toward
         lo = grid[max(k - 1, 0)]
         hi = grid[min(k + 1, len(grid) - 1)]
         c, d = hi - gr * (hi - lo), lo + gr * (hi - lo)
@@ -212,5 +211,5 @@ def kinematic_bound(rider, crank_angles_deg=None, *, env=None,
         best_v[i], best_b[i] = v, b
         best_q[i] = f(t, b)[1]
     w = int(np.argmax(best_v))
-    return KinematicBound(th, best_v, best_b, best_q, flo, fhi, float(best_v[w]), float(th[w]),
-                          hlo, hhi)
+    return KinematicBound(th, best_v, best_b, best_q, flo, fhi, hlo, hhi, float(best_v[w]),
+                          float(th[w]))

@@ -233,7 +233,7 @@ def plot_joint_ranges(rider, res=None, axes=None, *, bound=None):
     simulated cycle's violation.  Returns the two axes."""
     import matplotlib.pyplot as plt
 
-    from .joint_ranges import kinematic_bound, to_convention, violation
+    from .joint_ranges import envelope, kinematic_bound, to_convention, violation
 
     if axes is None:
         _, axes = plt.subplots(2, 1, figsize=(7.5, 6.0), sharex=True)
@@ -256,7 +256,9 @@ def plot_joint_ranges(rider, res=None, axes=None, *, bound=None):
         ax1.plot(tr, v, color="k", lw=1.2, label=f"simulated (max {v.max():.1f} deg)")
     ax.set_ylabel("foot world angle (deg, + toe up)")
     ax.legend(fontsize=8, loc="lower left")
-    ax.set_title("Knee 20-113 deg flexion, ankle 10 PF - 25 DF (published pedaling envelope)",
+    env = envelope()
+    ax.set_title(f"Knee {env['knee'][0]:g}-{env['knee'][1]:g} deg flexion, ankle "
+                 f"{-env['ankle'][0]:g} PF - {env['ankle'][1]:g} DF (published pedaling envelope)",
                  fontsize=9)
     ax1.set_ylabel("outside the envelope (deg)")
     ax1.legend(fontsize=8, loc="upper center")

@@ -454,8 +454,7 @@ def _bound_sentence(b: dict) -> str:
 def _joint_range_section(results) -> list:
     """summary.md lines: the optima's joint ranges (right leg) against the published envelope
     (:mod:`chainopt.joint_ranges`) and the rider's kinematic bound."""
-    cads = [c for c in results["cadences"].values() if "joint_ranges_deg" in c]
-    if not cads:
+    if not any("joint_ranges_deg" in c for c in results["cadences"].values()):
         return []
     env = joint_ranges.envelope()
     b = results.get("joint_range_bound_deg", {})
