@@ -1099,7 +1099,9 @@ static PyTypeObject ModelType = {
 /* ---------------------------------------------------------------------------------------------
  * Simulation
  * ------------------------------------------------------------------------------------------- */
+/* chainopt.errors.IntegrationError and ModelError: the package's one exception family */
 static PyObject *IntegrationError;
+static PyObject *ModelError;
 
 static int check_model(PyObject *obj) {
   if (!PyObject_TypeCheck(obj, &ModelType)) {
@@ -1131,19 +1133,19 @@ static PyObject *result_info(const co_simresult *r, int na) {
       r->workspace_bytes[0], r->workspace_bytes[1], "crank_table_bytes", r->crank_table_bytes);
 }
 
-/* raise the exception of a failed co_simulate / co_simulate_sens */
+/* raise the exception of a failed co_simulate / co_simulate_sens: IntegrationError(message,
+ * time, crank angle) when the integrator failed, ModelError for what the model cannot do */
 static void raise_sim_error(int st, const char *err, const co_simresult *r) {
-  PyObject *exc = (st == CO_ERR_CVODE || st == CO_ERR_NONFINITE) ? IntegrationError
-                  : (st == CO_ERR_NOMEM)                         ? PyExc_MemoryError
-                                                                 : PyExc_ValueError;
-  if (exc == IntegrationError) {
-    PyObject *e = Py_BuildValue("(sdd)", err, r->fail_t, r->fail_theta);
+  if (st == CO_ERR_NOMEM) {
+    PyErr_SetString(PyExc_MemoryError, err);
+  } else if (st == CO_ERR_CVODE || st == CO_ERR_NONFINITE) {
+    PyObject *e = PyObject_CallFunction(IntegrationError, "sdd", err, r->fail_t, r->fail_theta);
     if (e) {
-      PyErr_SetObject(exc, e);
+      PyErr_SetObject(IntegrationError, e);
       Py_DECREF(e);
     }
   } else {
-    PyErr_SetString(exc, err);
+    PyErr_SetString(ModelError, err);
   }
 }
 
@@ -1632,12 +1634,16 @@ static int module_exec(PyObject *m) {
   if (PyType_Ready(&ModelType) < 0) return -1;
   Py_INCREF(&ModelType);
   if (PyModule_AddObject(m, "Model", (PyObject *)&ModelType) < 0) return -1;
-  IntegrationError = PyErr_NewExceptionWithDoc(
-      "chainopt._core.IntegrationError",
-      "CVODE failed; args = (message, time [s], crank angle [rad]).", PyExc_RuntimeError, NULL);
-  if (!IntegrationError) return -1;
+  PyObject *errors = PyImport_ImportModule("chainopt.errors");
+  if (!errors) return -1;
+  IntegrationError = PyObject_GetAttrString(errors, "IntegrationError");
+  ModelError = PyObject_GetAttrString(errors, "ModelError");
+  Py_DECREF(errors);
+  if (!IntegrationError || !ModelError) return -1;
   Py_INCREF(IntegrationError);
   if (PyModule_AddObject(m, "IntegrationError", IntegrationError) < 0) return -1;
+  Py_INCREF(ModelError);
+  if (PyModule_AddObject(m, "ModelError", ModelError) < 0) return -1;
   PyModule_AddIntConstant(m, "REC_WIDTH_SCALAR", CO_REC_NSCALAR);
   PyModule_AddIntConstant(m, "REC_WIDTH_PER_ACT", CO_REC_NPERACT);
   PyModule_AddIntConstant(m, "NGROUP", CO_NGROUP);

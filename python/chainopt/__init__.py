@@ -22,10 +22,10 @@ from .chainring import (CHAIN_PITCH, REFERENCE_TEETH, Chainring, CrankKinematics
                         paper_optimum)
 from .excitation import GROUPS, Excitation
 from .rider import ACTUATORS, Rider
-from .simulate import (ChainoptError, ChainoptWarning, EnergyAccount, IntegrationError,
-                       SimResult, simulate)
+from .errors import (AccuracyError, ChainoptError, ChainoptWarning, CheckpointError,
+                     IntegrationError, ModelError, OptimizationError)
+from .simulate import EnergyAccount, SimResult, simulate
 from .design import DesignSpace
-from ._checkpoint import CheckpointError
 from .optimize import OptResult, gradient, optimize
 from . import study
 from . import parallel
@@ -36,7 +36,10 @@ __version__ = "0.1.0"
 __all__ = [
     "ACTUATORS",
     "GROUPS",
+    "AccuracyError",
     "ChainoptError",
+    "ModelError",
+    "OptimizationError",
     "CheckpointError",
     "ChainoptWarning",
     "EnergyAccount",

@@ -544,82 +544,9 @@ def _run_sa(obj, space, x0, budget, seed, chains, sa_options, bar, ckpt=None):
     opts.update({k: v for k, v in sa_schedule(space.n, budget, chains or 2).items()
                  if k not in opts})
     if ckpt is not None:
-        opts.update(checkpoint=_SAStage(ckpt), checkpoint_every=ckpt.every)
+        opts.update(checkpoint=ck.SAStage(ckpt), checkpoint_every=ckpt.every)
     return anneal(obj.batch, x0, space.lower, space.upper, seed=seed, max_evals=budget,
                   chains=chains or 2, callback=bar, **opts)
-
-
-class _RunCheckpoint:
-    """The entry of one optimization in a checkpoint file: the annealing stage's state with the
-    objective's counters (``"sa"``), the log of the NLopt stages' evaluations with the counters
-    at their start (``"nlopt"``), and the result when the run is over (``"done"``)."""
-
-    def __init__(self, path, settings: dict, every: float, resume: bool, obj: Objective):
-        self.store = ck.Store(path)
-        self.key = ck.fingerprint(settings)
-        self.every, self.obj = every, obj
-        self.entry = (self.store.get(self.key) if resume else None) or {}
-        self.wall0 = float(self.entry.get("wall_time", 0.0))
-        self.t0 = time.perf_counter()
-        self.last = time.monotonic()
-
-    def due(self) -> bool:
-        return time.monotonic() - self.last >= self.every
-
-    def write(self) -> None:
-        self.entry["wall_time"] = self.wall0 + time.perf_counter() - self.t0
-        self.store.put(self.key, self.entry)
-        self.last = time.monotonic()
-
-    # ---- NLopt stages: replay the logged evaluations, then log and save new ones
-    def start_nlopt(self) -> bool:
-        """Log the NLopt stages' evaluations from here on (True), or, when the entry already
-        has a log, reset the objective's counters to its start and replay it (False)."""
-        st = self.entry.get("nlopt")
-        if st is None:
-            self.entry["nlopt"] = {"start": self.obj.state(), "evals": []}
-            self.obj.record()
-        else:
-            self.obj.set_state(st["start"])
-            self.obj.record(st["evals"])
-        self.entry["nlopt"]["evals"] = self.obj.log
-        return st is None
-
-    def after_eval(self) -> None:
-        if not self.obj.replaying and self.due():
-            self.write()
-
-
-class _SAStage:
-    """anneal()'s checkpoint interface on an optimization's entry: the annealing state is
-    saved together with the objective's counters (restored on load)."""
-
-    def __init__(self, run: _RunCheckpoint):
-        self.run = run
-
-    def load(self):
-        st = self.run.entry.get("sa")
-        if st is None:
-            return None
-        self.run.obj.set_state(st["objective"])
-        return st["anneal"]
-
-    def save(self, state: dict) -> None:
-        self.run.entry["sa"] = {"anneal": state, "objective": self.run.obj.state()}
-        self.run.write()
-
-
-def _settings(rider, cadence_rpm, ring, method, seed, max_evals, x0, chains, rtol, atol, mode,
-              sa_options, cycles) -> dict:
-    """What determines an optimization's course (not threads or progress, which do not)."""
-    ring_key = ring if isinstance(ring, str) else {"params": list(ring.params),
-                                                   "teeth": getattr(ring, "teeth", None)}
-    return {"kind": "chainopt.optimize", "version": 1, "rider": ck.fingerprint(rider.spec()),
-            "cadence_rpm": cadence_rpm, "ring": ring_key, "method": method, "seed": seed,
-            "max_evals": max_evals, "x0": x0, "chains": chains, "rtol": rtol, "atol": atol,
-            "mode": mode, "cycles": cycles,
-            "sa_options": {str(k): (repr(v) if callable(v) else v)
-                           for k, v in sorted((sa_options or {}).items())}}
 
 
 def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str = "sa", *,
@@ -747,10 +674,9 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str =
                     cycles=cycles)
     ckpt = None
     if checkpoint is not None:
-        ckpt = _RunCheckpoint(checkpoint, _settings(rider, cadence_rpm, ring, method, seed,
-                                                    max_evals, x0, chains, rtol, atol, mode,
-                                                    sa_options, cycles),
-                              checkpoint_every, bool(resume), obj)
+        settings = ck.optimize_settings(rider, cadence_rpm, ring, method, seed, max_evals, x0,
+                                        chains, rtol, atol, mode, sa_options, cycles)
+        ckpt = ck.RunCheckpoint(checkpoint, settings, checkpoint_every, bool(resume), obj)
         done = ckpt.entry.get("done")
         if done is not None:
             return _result(obj, space, np.asarray(done["x"], float),

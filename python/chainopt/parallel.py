@@ -50,6 +50,7 @@ from collections.abc import Callable, Iterable, Mapping
 import numpy as np
 
 from .chainring import Chainring
+from .errors import ChainoptError
 from .excitation import Excitation
 from .rider import Rider
 
@@ -183,7 +184,7 @@ def _call(fn, task, i):
         raise StudyError(f"task {i} failed: {type(exc).__name__}: {exc}", index=i) from exc
 
 
-class StudyError(RuntimeError):
+class StudyError(ChainoptError, RuntimeError):
     """A task of a study raised; ``index`` is its position in the task list, ``__cause__`` the
     original exception."""
 

@@ -27,25 +27,9 @@ import numpy as np
 from . import _core
 from . import _validate as V
 from .chainring import RADIUS_MODES, Chainring
+from .errors import ChainoptError, ChainoptWarning, IntegrationError, ModelError  # noqa: F401
 from .excitation import Excitation
 from .rider import Rider
-
-
-class ChainoptError(RuntimeError):
-    """Base class of chainopt's runtime errors."""
-
-
-class IntegrationError(ChainoptError):
-    """CVODE failed; ``time`` [s] and ``crank_angle`` [rad] say where, the message why."""
-
-    def __init__(self, message, time=float("nan"), crank_angle=float("nan")):
-        super().__init__(message)
-        self.time = time
-        self.crank_angle = crank_angle
-
-
-class ChainoptWarning(UserWarning):
-    """Something in a simulation deserves attention (counted in C, reported once per call)."""
 
 
 NS = _core.REC_WIDTH_SCALAR
@@ -241,9 +225,8 @@ def simulate(rider: Rider, ring: Chainring, excitation: Excitation | None = None
                                    rtol=rtol, atol=atol, max_steps=max_steps,
                                    samples_per_cycle=spc,
                                    linsolver=LINEAR_SOLVERS[linear_solver])
-    except _core.IntegrationError as exc:
-        msg, tf, thf = exc.args
-        raise IntegrationError(msg, tf, thf) from None
+    except ChainoptError as exc:  # raised by the C core: drop the C frame from the traceback
+        raise exc.with_traceback(None) from None
     wall = time.perf_counter() - t0
     nwarn = info["warn_pennation"] + info["warn_lm"]
     if nwarn:
