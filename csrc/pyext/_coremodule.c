@@ -1100,6 +1100,7 @@ static PyTypeObject ModelType = {
  * Simulation
  * ------------------------------------------------------------------------------------------- */
 /* chainopt.errors.IntegrationError and ModelError: the package's one exception family */
+static PyObject *ChainoptError;
 static PyObject *IntegrationError;
 static PyObject *ModelError;
 
@@ -1133,11 +1134,16 @@ static PyObject *result_info(const co_simresult *r, int na) {
       r->workspace_bytes[0], r->workspace_bytes[1], "crank_table_bytes", r->crank_table_bytes);
 }
 
-/* raise the exception of a failed co_simulate / co_simulate_sens: IntegrationError(message,
- * time, crank angle) when the integrator failed, ModelError for what the model cannot do */
+/* raise the exception of a failed co_simulate / co_simulate_sens: ValueError for a bad argument,
+ * ModelError for what the model cannot do, IntegrationError(message, time, crank angle) when the
+ * integrator failed, ChainoptError otherwise */
 static void raise_sim_error(int st, const char *err, const co_simresult *r) {
   if (st == CO_ERR_NOMEM) {
     PyErr_SetString(PyExc_MemoryError, err);
+  } else if (st == CO_ERR_ARG) {
+    PyErr_SetString(PyExc_ValueError, err);
+  } else if (st == CO_ERR_MODEL) {
+    PyErr_SetString(ModelError, err);
   } else if (st == CO_ERR_CVODE || st == CO_ERR_NONFINITE) {
     PyObject *e = PyObject_CallFunction(IntegrationError, "sdd", err, r->fail_t, r->fail_theta);
     if (e) {
@@ -1145,7 +1151,7 @@ static void raise_sim_error(int st, const char *err, const co_simresult *r) {
       Py_DECREF(e);
     }
   } else {
-    PyErr_SetString(ModelError, err);
+    PyErr_SetString(ChainoptError, err);
   }
 }
 
@@ -1636,10 +1642,11 @@ static int module_exec(PyObject *m) {
   if (PyModule_AddObject(m, "Model", (PyObject *)&ModelType) < 0) return -1;
   PyObject *errors = PyImport_ImportModule("chainopt.errors");
   if (!errors) return -1;
+  ChainoptError = PyObject_GetAttrString(errors, "ChainoptError");
   IntegrationError = PyObject_GetAttrString(errors, "IntegrationError");
   ModelError = PyObject_GetAttrString(errors, "ModelError");
   Py_DECREF(errors);
-  if (!IntegrationError || !ModelError) return -1;
+  if (!ChainoptError || !IntegrationError || !ModelError) return -1;
   Py_INCREF(IntegrationError);
   if (PyModule_AddObject(m, "IntegrationError", IntegrationError) < 0) return -1;
   Py_INCREF(ModelError);
