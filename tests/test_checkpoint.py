@@ -71,7 +71,7 @@ def _entry(path):
     except (OSError, ValueError):
         return None
     e = list(d["entries"].values())
-    return ck.decode(e[0]) if e else None
+    return ck.decode(e[0]["state"]) if e else None
 
 
 def run_and_kill(tmp_path, spec, ready, rng, max_delay=0.15, tries=4):
@@ -236,11 +236,14 @@ def test_optimize_replay_that_diverges_raises(tmp_path, monkeypatch, rider):
     chainopt.optimize(rider, 90.0, **kw)
     # turn the finished entry into an unfinished run whose log no longer matches the points
     # the optimizer asks for
+    # (signed with a valid checksum: the edit passes the integrity check and the validation)
     d = json.loads(path.read_text())
     (key,) = d["entries"]
-    d["entries"][key] = ck.encode({"nlopt": {
+    state = ck.encode({"nlopt": {
         "start": {"nfev": 0, "nfail": 0, "best_f": -np.inf, "best_x": None},
         "evals": [["0123456789abcdef", 500.0, False]]}})
+    e = d["entries"][key]
+    e["state"], e["sha256"] = state, ck.checksum(key, e["settings"], state)
     path.write_text(json.dumps(d))
     with pytest.raises(chainopt.CheckpointError, match="different point"):
         chainopt.optimize(rider, 90.0, resume=True, **kw)
@@ -269,9 +272,10 @@ def test_checkpoint_values_round_trip_exactly(tmp_path):
     state = {"a": np.array([[0.1, -np.inf], [np.inf, 5e-324]]), "b": np.zeros((0, 3)),
              "t": (1, 2.5), "big": 2 ** 127 + 3, "flag": np.array([True, False]),
              "nan": float("nan"), "neg0": -0.0}
+    settings = {"run": 1}
     s = ck.Store(tmp_path / "s")
-    s.put("k", state)
-    back = ck.Store(tmp_path / "s").get("k")
+    s.put(ck.fingerprint(settings), state, settings)
+    back = ck.Store(tmp_path / "s").get(ck.fingerprint(settings))
     np.testing.assert_array_equal(back["a"], state["a"])
     assert back["b"].shape == (0, 3) and back["flag"].dtype == bool
     assert back["big"] == state["big"] and back["t"] == [1, 2.5]

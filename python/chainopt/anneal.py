@@ -51,22 +51,25 @@ class AnnealResult:
     interrupted: bool = False
 
 
-class FileCheckpoint:
+class FileCheckpoint(ck.CheckpointFile):
     """Checkpoint of one annealing run in a checkpoint file (:mod:`chainopt._checkpoint`),
     keyed by the run's settings: ``load()`` returns the saved state (None if there is none or
-    ``resume`` is false), ``save(state)`` writes it atomically."""
+    ``resume`` is false), ``save(state)`` writes it atomically.  Holds the file's lock until
+    :meth:`close` (a context manager too)."""
 
     def __init__(self, path, settings: dict, resume: bool):
-        self.store = ck.Store(path)
-        self.key = ck.fingerprint({"kind": "chainopt.anneal", **settings})
-        self.resume = resume
+        super().__init__(path, {"kind": "chainopt.anneal", **settings}, resume)
 
     def load(self):
-        e = self.store.get(self.key) if self.resume else None
-        return None if e is None else e["anneal"]
+        e = self.saved
+        if e is None:
+            return None
+        if not isinstance(e, dict) or set(e) != {"anneal"} or not isinstance(e["anneal"], dict):
+            raise self.invalid('the entry is not {"anneal": state}')
+        return e["anneal"]
 
     def save(self, state: dict) -> None:
-        self.store.put(self.key, {"anneal": state})
+        self.put({"anneal": state})
 
 
 def _result_dict(r: AnnealResult) -> dict:
@@ -79,6 +82,93 @@ def _result_from(d: dict) -> AnnealResult:
                         message=d["message"], converged=bool(d["converged"]),
                         history=[(int(a), float(b)) for a, b in d["history"]],
                         temperatures=int(d["temperatures"]))
+
+
+def _where(checkpoint) -> str:
+    path = getattr(checkpoint, "path", None)
+    return (f"checkpoint {path!r}" if path is not None
+            else f"the checkpoint object {type(checkpoint).__name__}")
+
+
+def _check_state(s, *, n, chains, ns, nt, neps, lower, upper, x0, vm) -> None:
+    """Validate a loaded annealing state (or finished result) against the run: keys, types,
+    shapes (chains, n), finite values, positive temperatures and step lengths, counts,
+    bounds, the generators' states; raises ck.Invalid naming the first problem."""
+    lo = np.minimum(lower, x0.min(axis=0))  # x0 may lie outside the bounds, the rest may not
+    hi = np.maximum(upper, x0.max(axis=0))
+    if not isinstance(s, dict):
+        raise ck.Invalid(f"the state is {type(s).__name__}, expected an object")
+    if "result" in s:
+        ck.need_keys(s, "the state", ("result",))
+        r = ck.need_keys(s["result"], "result", ("x", "f", "nfev", "message", "converged",
+                                                 "history", "temperatures"))
+        ck.check_values(ck.need_array(r["x"], "result.x", (n,)), "result.x", lo=lo, hi=hi)
+        ck.need_real(r["f"], "result.f", neg_inf=True)
+        nfev = ck.need_int(r["nfev"], "result.nfev", lo=0)
+        ck.need_str(r["message"], "result.message")
+        ck.need_bool(r["converged"], "result.converged")
+        h = ck.need_history(r["history"], "result.history")
+        if h and h[-1][0] > nfev:
+            raise ck.Invalid(f"result.history ends at {h[-1][0]} evaluations, after nfev = {nfev}")
+        ck.need_int(r["temperatures"], "result.temperatures", lo=0)
+        return
+    ck.need_keys(s, "the state", ("X", "F", "Xopt", "Fopt", "xopt", "fopt", "VM", "T", "fstar",
+                                  "nacp", "active", "position", "nfev", "history", "rng"))
+    A = {}
+    for k in ("X", "Xopt"):
+        A[k] = ck.check_values(ck.need_array(s[k], k, (chains, n)), k, lo=lo, hi=hi)
+    for k in ("F", "Fopt"):  # failed points score -inf
+        A[k] = ck.check_values(ck.need_array(s[k], k, (chains,)), k, neg_inf=True)
+    bad = np.flatnonzero(A["F"] > A["Fopt"])
+    if bad.size:
+        raise ck.Invalid(f"F[{bad[0]}] = {A['F'][bad[0]]!r} is above the chain's best "
+                         f"Fopt[{bad[0]}] = {A['Fopt'][bad[0]]!r}")
+    ck.check_values(ck.need_array(s["xopt"], "xopt", (n,)), "xopt", lo=lo, hi=hi)
+    fopt = ck.need_real(s["fopt"], "fopt", neg_inf=True)
+    if fopt != float(A["Fopt"].max()):
+        raise ck.Invalid(f"fopt = {fopt!r} is not the best of the chains' Fopt "
+                         f"({float(A['Fopt'].max())!r})")
+    VM = ck.check_values(ck.need_array(s["VM"], "VM", (chains, n)), "VM", lo=0.0)
+    try:  # a step length may be 0 only where the run started with 0 (an empty range)
+        v0 = np.broadcast_to((upper - lower) / 4 if vm is None else np.asarray(vm, float),
+                             (chains, n))
+    except ValueError:
+        v0 = np.ones((chains, n))
+    ck.check_values(np.where(v0 > 0, VM, 1.0), "VM", lo=0.0, lo_open=True)
+    ck.check_values(ck.need_array(s["T"], "T", (chains,)), "T", lo=0.0, lo_open=True)
+    ck.check_values(ck.need_array(s["fstar"], "fstar", (chains, neps)), "fstar",
+                    neg_inf=True, pos_inf=True)
+    ck.check_values(ck.need_array(s["nacp"], "nacp", (chains, n)), "nacp", lo=0.0, hi=ns,
+                    integer=True)
+    ck.need_array(s["active"], "active", (chains,), kind="bool")
+    pos = s["position"]
+    if not isinstance(pos, list) or len(pos) != 4:
+        raise ck.Invalid(f"position is {pos!r}, expected [temperature, round, sweep, "
+                         "coordinate]")
+    ck.need_int(pos[0], "position[0] (temperature)", lo=0)
+    ck.need_int(pos[1], "position[1] (round)", lo=0, hi=nt - 1)
+    ck.need_int(pos[2], "position[2] (sweep)", lo=0, hi=ns - 1)
+    ck.need_int(pos[3], "position[3] (coordinate)", lo=0, hi=n)
+    nfev = ck.need_int(s["nfev"], "nfev", lo=0)
+    h = ck.need_history(s["history"], "history")
+    if h and h[-1][0] > nfev:
+        raise ck.Invalid(f"history ends at {h[-1][0]} evaluations, after nfev = {nfev}")
+    rng = s["rng"]
+    if not isinstance(rng, list) or len(rng) != chains:
+        raise ck.Invalid(f"rng is {type(rng).__name__} of "
+                         f"{len(rng) if isinstance(rng, list) else '?'} generator states, "
+                         f"expected {chains}")
+    for k, g in enumerate(rng):
+        w = f"rng[{k}]"
+        ck.need_keys(g, w, ("bit_generator", "state", "has_uint32", "uinteger"))
+        if g["bit_generator"] != "PCG64":
+            raise ck.Invalid(f"{w}.bit_generator is {g['bit_generator']!r}, expected 'PCG64'")
+        st = ck.need_keys(g["state"], f"{w}.state", ("state", "inc"))
+        ck.need_int(st["state"], f"{w}.state.state", lo=0, hi=2 ** 128 - 1)
+        if ck.need_int(st["inc"], f"{w}.state.inc", lo=1, hi=2 ** 128 - 1) % 2 == 0:
+            raise ck.Invalid(f"{w}.state.inc is even (a PCG64 increment is odd)")
+        ck.need_int(g["has_uint32"], f"{w}.has_uint32", lo=0, hi=1)
+        ck.need_int(g["uinteger"], f"{w}.uinteger", lo=0, hi=2 ** 32 - 1)
 
 
 def anneal(fbatch, x0, lower, upper, *, seed=0, T0=None, ns=20, nt=5, rt=0.85, c=2.0, neps=4,
@@ -104,7 +194,10 @@ def anneal(fbatch, x0, lower, upper, *, seed=0, T0=None, ns=20, nt=5, rt=0.85, c
     callback stop, after which the last checkpoint stays resumable).  ``resume``: continue from
     the saved state if there is one (a finished run returns its result without evaluating);
     otherwise start afresh and overwrite it.  A resumed run gives exactly the result (x, f,
-    nfev, history) of an uninterrupted one.
+    nfev, history) of an uninterrupted one.  A saved state is validated against this call
+    (chains, n, bounds, schedule) before it is used: a tampered or corrupted one is a
+    :class:`chainopt.CheckpointError`; a file path is locked for the run (one writer; see
+    :mod:`chainopt._checkpoint` for the integrity check, the lock and the resume rules).
     """
     lower = np.asarray(lower, float)
     upper = np.asarray(upper, float)
@@ -117,17 +210,30 @@ def anneal(fbatch, x0, lower, upper, *, seed=0, T0=None, ns=20, nt=5, rt=0.85, c
     if not checkpoint_every >= 0:
         raise ValueError(f"checkpoint_every must be >= 0 seconds, got {checkpoint_every!r}")
     if isinstance(checkpoint, (str, os.PathLike)):
-        checkpoint = FileCheckpoint(checkpoint, {
-            "x0": x0, "lower": lower, "upper": upper, "seed": int(seed),
-            "T0": None if T0 is None else float(T0), "ns": int(ns), "nt": int(nt),
-            "rt": float(rt), "c": float(c), "neps": int(neps), "eps": float(eps),
-            "max_evals": int(max_evals), "vm": None if vm is None else np.asarray(vm, float),
-            "chains": chains}, bool(resume))
+        # the file's lock is held for the run and released however it ends
+        with FileCheckpoint(checkpoint, {
+                "x0": x0, "lower": lower, "upper": upper, "seed": int(seed),
+                "T0": None if T0 is None else float(T0), "ns": int(ns), "nt": int(nt),
+                "rt": float(rt), "c": float(c), "neps": int(neps), "eps": float(eps),
+                "max_evals": int(max_evals), "vm": None if vm is None else np.asarray(vm, float),
+                "chains": chains}, bool(resume)) as fc:
+            return anneal(fbatch, x0, lower, upper, seed=seed, T0=T0, ns=ns, nt=nt, rt=rt, c=c,
+                          neps=neps, eps=eps, max_evals=max_evals, vm=vm, chains=chains,
+                          callback=callback, log=log, checkpoint=fc,
+                          checkpoint_every=checkpoint_every, resume=resume)
     elif checkpoint is not None and not (hasattr(checkpoint, "load")
                                          and hasattr(checkpoint, "save")):
         raise TypeError(f"checkpoint must be a path or an object with load() and save(), got "
                         f"{checkpoint!r}")
     state = checkpoint.load() if checkpoint is not None else None
+    if state is not None:
+        try:
+            _check_state(state, n=n, chains=chains, ns=int(ns), nt=int(nt), neps=int(neps),
+                         lower=lower, upper=upper, x0=x0, vm=vm)
+        except ck.Invalid as exc:
+            raise ck.CheckpointError(f"{_where(checkpoint)}: the saved annealing state is "
+                                     f"invalid: {exc}; delete the file or pass resume=False to "
+                                     "start afresh") from None
     if state is not None and "result" in state:
         return _result_from(state["result"])
     rngs = [np.random.default_rng([int(seed), k]) for k in range(chains)]
@@ -179,9 +285,9 @@ def anneal(fbatch, x0, lower, upper, *, seed=0, T0=None, ns=20, nt=5, rt=0.85, c
                 raise ValueError(f"state of {X.shape} points for ({chains}, {n})")
             for g, st in zip(rngs, state["rng"]):
                 g.bit_generator.state = st
-        except (KeyError, TypeError, ValueError) as exc:
-            raise ck.CheckpointError(f"the annealing state in the checkpoint is unusable: "
-                                     f"{exc}") from None
+        except (KeyError, TypeError, ValueError, OverflowError) as exc:
+            raise ck.CheckpointError(f"{_where(checkpoint)}: the saved annealing state is "
+                                     f"unusable: {exc}") from None
 
     def snapshot(position):
         return {"X": X, "F": F, "Xopt": Xopt, "Fopt": Fopt, "xopt": xopt, "fopt": fopt,
