@@ -1,5 +1,6 @@
 /* co_batch.c - many independent simulations on several threads (POSIX threads).  Each point
  * gets its own CVODE workspace (co_simulate allocates per call); the model is read-only. */
+#include <math.h>
 #include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
@@ -17,6 +18,7 @@ typedef struct batch_ctx {
   const double *excs;    /* n x CO_NEXC */
   double *power;         /* n: mean crank power, both legs [W] */
   int *status;           /* n */
+  double *residual;      /* n, or NULL: relative energy residual */
   int next;              /* next point to take */
   pthread_mutex_t lock;
 } batch_ctx;
@@ -43,16 +45,29 @@ static void *worker(void *arg) {
     }
     b->status[i] = st;
     b->power[i] = st ? 0.0 : res.mean_power[0] + res.mean_power[1];
+    if (b->residual) b->residual[i] = st ? NAN : co_energy_residual(&res, b->m->nact);
   }
   return NULL;
 }
 
 static int run_batch(batch_ctx *b, int nthreads, char *err, size_t errsz);
 
+double co_energy_residual(const co_simresult *r, int nact) {
+  double res = 0.0, crank = 0.0;
+  for (int leg = 0; leg < 2; leg++) {
+    double mt = 0.0;
+    for (int i = 0; i < nact; i++) mt += r->mt_work[leg][i];
+    res += r->crank_work[leg] - (mt + r->passive_work[leg] - (r->energy1[leg] - r->energy0[leg]));
+    crank += r->crank_work[leg];
+  }
+  return fabs(res) / fmax(fabs(crank), 1e-12);
+}
+
 int co_simulate_batch(const co_model *m, const co_simopts *opt, int n, const double *rings,
-                      const double *excs, int nthreads, double *power, int *status, char *err,
-                      size_t errsz) {
-  batch_ctx b = {m, opt, n, rings, NULL, 0, excs, power, status, 0, PTHREAD_MUTEX_INITIALIZER};
+                      const double *excs, int nthreads, double *power, int *status,
+                      double *residual, char *err, size_t errsz) {
+  batch_ctx b = {m,      opt,      n, rings, NULL, 0, excs, power,
+                 status, residual, 0, PTHREAD_MUTEX_INITIALIZER};
   const int st = run_batch(&b, nthreads, err, errsz);
   pthread_mutex_destroy(&b.lock);
   return st;
@@ -60,11 +75,11 @@ int co_simulate_batch(const co_model *m, const co_simopts *opt, int n, const dou
 
 int co_simulate_batch_rings(const co_model *m, const co_simopts *opt, int n, const co_ring *rings,
                             int nrings, const double *excs, int nthreads, double *power,
-                            int *status, char *err, size_t errsz) {
+                            int *status, double *residual, char *err, size_t errsz) {
   if (!rings || (nrings != 1 && nrings != n))
     return co_seterr(err, errsz, CO_ERR_ARG, "nrings = %d must be 1 or n = %d", nrings, n);
-  batch_ctx b = {m, opt, n, NULL, rings, nrings, excs, power, status, 0,
-                 PTHREAD_MUTEX_INITIALIZER};
+  batch_ctx b = {m,      opt,      n, NULL, rings, nrings, excs, power,
+                 status, residual, 0, PTHREAD_MUTEX_INITIALIZER};
   const int st = run_batch(&b, nthreads, err, errsz);
   pthread_mutex_destroy(&b.lock);
   return st;

@@ -1315,17 +1315,18 @@ done:
  * m ring specs (5-sequences or dicts). */
 static PyObject *py_simulate_batch(PyObject *self, PyObject *args, PyObject *kw) {
   (void)self;
-  static char *kwlist[] = {"model", "rings", "excs", "cadence_rpm", "threads", "cycles", "mode",
-                           "run_angle", "nodes", "rtol", "atol", "max_steps", NULL};
+  static char *kwlist[] = {"model", "rings", "excs",     "cadence_rpm", "threads",
+                           "cycles", "mode",  "run_angle", "nodes",      "rtol",
+                           "atol",  "max_steps", "residual", NULL};
   PyObject *omodel, *orings, *oexcs, *orpm, *omode = NULL, *orun = NULL, *othreads = NULL,
                                                    *ocycles = NULL, *onodes = NULL, *ortol = NULL,
                                                    *oatol = NULL, *osteps = NULL;
-  int threads = 1, cycles = 4, nodes = CO_CRANK_NDEFAULT;
+  int threads = 1, cycles = 4, nodes = CO_CRANK_NDEFAULT, want_resid = 0;
   double rtol = 1e-6, atol = 1e-6;
   long max_steps = 200000;
-  if (!PyArg_ParseTupleAndKeywords(args, kw, "OOOO|OOOOOOOO", kwlist, &omodel, &orings, &oexcs,
-                                   &orpm, &othreads, &ocycles, &omode, &orun, &onodes, &ortol,
-                                   &oatol, &osteps))
+  if (!PyArg_ParseTupleAndKeywords(args, kw, "OOOO|OOOOOOOOp", kwlist, &omodel, &orings,
+                                   &oexcs, &orpm, &othreads, &ocycles, &omode, &orun, &onodes,
+                                   &ortol, &oatol, &osteps, &want_resid))
     return NULL;
   if (check_model(omodel) || opt_int(othreads, "threads", &threads) ||
       opt_int(ocycles, "cycles", &cycles) || opt_int(onodes, "nodes", &nodes) ||
@@ -1442,9 +1443,11 @@ static PyObject *py_simulate_batch(PyObject *self, PyObject *args, PyObject *kw)
   PyArrayObject *power = new_array1d(n);
   npy_intp dn = n;
   PyArrayObject *status = (PyArrayObject *)PyArray_SimpleNew(1, &dn, NPY_INT);
-  if (!power || !status) {
+  PyArrayObject *resid = want_resid ? new_array1d(n) : NULL;
+  if (!power || !status || (want_resid && !resid)) {
     Py_XDECREF(power);
     Py_XDECREF(status);
+    Py_XDECREF(resid);
     Py_XDECREF(rings);
     Py_DECREF(excs);
     if (cr) PyMem_RawFree(cr);
@@ -1454,15 +1457,17 @@ static PyObject *py_simulate_batch(PyObject *self, PyObject *args, PyObject *kw)
   int st;
   Py_INCREF(omodel);
   if (cr) {
+    double *rd = resid ? (double *)PyArray_DATA(resid) : NULL;
     Py_BEGIN_ALLOW_THREADS st = co_simulate_batch_rings(m, &opt, (int)n, cr, (int)ncr, ep, threads,
                                                         PyArray_DATA(power), PyArray_DATA(status),
-                                                        err, sizeof err);
+                                                        rd, err, sizeof err);
     Py_END_ALLOW_THREADS
   } else {
     const double *rp = PyArray_DATA(rings);
+    double *rd = resid ? (double *)PyArray_DATA(resid) : NULL;
     Py_BEGIN_ALLOW_THREADS st = co_simulate_batch(m, &opt, (int)n, rp, ep, threads,
-                                                  PyArray_DATA(power), PyArray_DATA(status), err,
-                                                  sizeof err);
+                                                  PyArray_DATA(power), PyArray_DATA(status), rd,
+                                                  err, sizeof err);
     Py_END_ALLOW_THREADS
   }
   Py_DECREF(omodel);
@@ -1472,9 +1477,11 @@ static PyObject *py_simulate_batch(PyObject *self, PyObject *args, PyObject *kw)
   if (st) {
     Py_DECREF(power);
     Py_DECREF(status);
+    Py_XDECREF(resid);
     PyErr_SetString(PyExc_ValueError, err);
     return NULL;
   }
+  if (resid) return Py_BuildValue("NNN", power, status, resid);
   return Py_BuildValue("NN", power, status);
 }
 
@@ -1623,10 +1630,12 @@ static PyMethodDef methods[] = {
     {"simulate_batch", (PyCFunction)(void (*)(void))py_simulate_batch,
      METH_VARARGS | METH_KEYWORDS,
      "simulate_batch(model, rings, excs, cadence_rpm, threads=1, cycles=4, mode='chainline', "
-     "run_angle=0, nodes=512, rtol=1e-6, atol=1e-6, max_steps=200000) -> (power, status)\n\n"
+     "run_angle=0, nodes=512, rtol=1e-6, atol=1e-6, max_steps=200000, residual=False) -> (power, "
+     "status[, residual])\n\n"
      "Mean crank power [W] of m points (rings (m, 5) superellipses, one Fourier-ring dict shared "
      "by all points, or a list of m ring specs; excitations (m, 40)) on several threads in C; "
-     "status 0 = ok, otherwise the failing point's co_simulate status."},
+     "status 0 = ok, otherwise the failing point's co_simulate status; residual=True also returns "
+     "each point's relative energy residual (nan on failure)."},
     {"curve", py_curve, METH_VARARGS,
      "curve(name, x[, tendon_strain]) -> (f, df): muscle curves 'fl_active', 'fl_passive', 'fv', "
      "'fv_inverse', 'tendon'."},

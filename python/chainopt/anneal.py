@@ -205,7 +205,11 @@ def anneal(fbatch, x0, lower, upper, *, seed=0, T0=None, ns=20, nt=5, rt=0.85, c
     x0 = np.atleast_2d(np.asarray(x0, float))
     if x0.shape[1] != n:
         raise ValueError(f"x0 must have {n} columns, got shape {x0.shape}")
-    chains = max(1, int(chains))
+    max_evals = int(max_evals)
+    if max_evals < 1:
+        raise ValueError(f"max_evals must be >= 1, got {max_evals}")
+    # the first evaluation of every chain is part of the budget: never more chains than it
+    chains = min(max(1, int(chains)), max_evals)
     checkpoint_every = float(checkpoint_every)
     if not checkpoint_every >= 0:
         raise ValueError(f"checkpoint_every must be >= 0 seconds, got {checkpoint_every!r}")
@@ -255,14 +259,16 @@ def anneal(fbatch, x0, lower, upper, *, seed=0, T0=None, ns=20, nt=5, rt=0.85, c
         history.append((nfev, fopt))
         Xopt, Fopt = X.copy(), F.copy()
         if T0 is None:
-            nheat = int(min(2 * n, max(2, (max_evals - nfev) // 10)))
+            # the heat-up takes at most a tenth of what the budget has left (none if < 2)
+            nheat = int(min(2 * n, (max_evals - nfev) // 10))
+            nheat = nheat if nheat >= 2 else 0
             P = np.repeat(X[:1], nheat, axis=0)
             r0 = np.random.default_rng([int(seed), 999])
             for k in range(nheat):
                 h = k % n
                 P[k, h] = np.clip(P[k, h] + (2 * r0.random() - 1) * VM[0, h], lower[h],
                                   upper[h])
-            d = evaluate(P)
+            d = evaluate(P) if nheat else np.empty(0)
             d = d[np.isfinite(d)]
             T0 = float(np.std(d)) if d.size > 1 and np.std(d) > 0 else 1.0
         T = np.full(chains, float(T0))

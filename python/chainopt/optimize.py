@@ -36,9 +36,12 @@ run to exactly the result of an uninterrupted one (see :func:`optimize`).
 from __future__ import annotations
 
 import collections
+import contextlib
 import math
 import os
+import signal
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -50,6 +53,7 @@ from . import _validate as V
 from .anneal import anneal
 from .chainring import Chainring
 from .design import N_EXC, DesignSpace
+from .errors import ChainoptError, OptimizationError
 from .excitation import Excitation
 from .rider import Rider
 
@@ -118,8 +122,71 @@ class OptResult:
         return float(self.nfev - self.ngrad + self.ngrad * self.grad_cost)
 
 
+class _BudgetSpent(Exception):
+    """An evaluation was asked for beyond the budget of the run or of its current stage."""
+
+
+class _Interrupted(KeyboardInterrupt):
+    """Ctrl-C was pressed during an optimization (raised at the next evaluation)."""
+
+
+@contextlib.contextmanager
+def _sigint_stops(obj):
+    """While active, Ctrl-C (SIGINT) does not raise wherever the interpreter happens to be
+    (inside NLopt's wrapper that leaves the optimizer calling on with an exception set: NLopt's
+    CRS2 keeps evaluating its population after a forced stop) but sets ``obj.interrupt``; the
+    next evaluation then raises :class:`_Interrupted`, which every driver turns into a clean
+    stop with the best point so far.  A second Ctrl-C raises KeyboardInterrupt at once.  Only
+    in the main thread (elsewhere Python delivers no signals), and not where SIGINT is ignored
+    (a background job)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    prev = signal.getsignal(signal.SIGINT)
+    if prev in (signal.SIG_IGN, None):
+        yield
+        return
+
+    def handler(signum, frame):
+        if obj.interrupt:
+            signal.signal(signal.SIGINT, prev)
+            raise KeyboardInterrupt
+        obj.interrupt = True
+
+    signal.signal(signal.SIGINT, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, prev)
+
+
+def _guarded(obj, fn):
+    """The NLopt callback around ``fn(z, grad)``: an exhausted budget or Ctrl-C stops NLopt
+    (nlopt.ForcedStop), and any later call is answered at once without simulating (some NLopt
+    methods call on after a forced stop)."""
+    import nlopt
+
+    def f(z, grad):
+        if obj.halted:
+            return 0.0
+        try:
+            return fn(z, grad)
+        except (_BudgetSpent, _Interrupted) as exc:
+            obj.halted = True
+            raise nlopt.ForcedStop(str(exc) or type(exc).__name__) from None
+
+    return f
+
+
+def _stop_message(obj) -> str:
+    return _INTERRUPTED if obj.interrupt else "maxeval reached"
+
+
 class Objective:
-    """Mean crank power of design vectors, one C call per point or batch."""
+    """Mean crank power of design vectors, one C call per point or batch.
+
+    ``limit``: the number of evaluations after which any further one raises
+    :class:`_BudgetSpent` (None: no limit); :meth:`stage` narrows it for one stage of a run."""
 
     def __init__(self, rider: Rider, cadence_rpm: float, space: DesignSpace, *, rtol=1e-5,
                  atol=1e-5, cycles=4, mode="chainline", threads=None):
@@ -136,6 +203,9 @@ class Objective:
         self.nfev = 0
         self.nfail = 0
         self.ngrad = 0
+        self.limit = None      # hard cap on nfev (the run's max_evals)
+        self.interrupt = False  # Ctrl-C seen (set by _sigint_stops)
+        self.halted = False     # the current NLopt stage was stopped (budget or Ctrl-C)
         self.time_grad = 0.0
         self.grad_times = []  # wall time of each successful gradient evaluation [s]
         self.best = (-math.inf, None)
@@ -143,6 +213,28 @@ class Objective:
         self.trace = []  # (nfev, ngrad, seconds since t0, best power)
         self.log = None  # [digest of x, power, failed] per evaluation while recording
         self._replay = collections.deque()
+
+    @contextlib.contextmanager
+    def stage(self, budget: int):
+        """Within the block at most ``budget`` more evaluations (and never past ``limit``)."""
+        outer, halted = self.limit, self.halted
+        cap = self.nfev + int(budget)
+        self.limit = cap if outer is None else min(outer, cap)
+        self.halted = False
+        try:
+            yield
+        finally:
+            self.limit, self.halted = outer, halted or self.interrupt
+
+    def left(self) -> int | None:
+        """Evaluations left under ``limit`` (None: no limit)."""
+        return None if self.limit is None else max(0, self.limit - self.nfev)
+
+    def _admit(self, k: int) -> None:
+        if self.interrupt:
+            raise _Interrupted("interrupted (Ctrl-C)")
+        if self.limit is not None and self.nfev + k > self.limit:
+            raise _BudgetSpent(f"evaluation budget spent ({self.limit})")
 
     def _record(self):
         self.trace.append((self.nfev, self.ngrad, time.perf_counter() - self.t0, self.best[0]))
@@ -191,6 +283,7 @@ class Objective:
 
     def batch(self, X) -> np.ndarray:
         X = np.atleast_2d(np.asarray(X, float))
+        self._admit(len(X))
         if self._replay:
             p, st = self._replayed(X)
         else:
@@ -221,12 +314,13 @@ class Objective:
         relative scale a and b, per unit ring exponent, per degree of phi] by CVODES forward
         sensitivities (:func:`gradient`).  A failed simulation returns (FAILED, zeros)."""
         x = np.asarray(x, float)
+        self._admit(1)
         t = time.perf_counter()
         try:
             p, g = _gradient(self.rider, self.space, self.cadence_rpm, x, rtol=self.rtol,
                              atol=self.atol, cycles=self.cycles, mode=self.mode,
                              threads=min(2, self.threads), max_steps=GRADIENT_MAX_STEPS)
-        except (_core.IntegrationError, ValueError):
+        except (ChainoptError, ValueError):
             p, g = math.nan, None
         dt = time.perf_counter() - t
         self.time_grad += dt
@@ -253,10 +347,6 @@ class Objective:
                                  rtol=self.rtol, atol=self.atol)
             ts.append(time.perf_counter() - t)
         return float(np.median(ts))
-
-    def __call__(self, x) -> float:
-        v = self.batch(np.asarray(x)[None, :])[0]
-        return float(v) if np.isfinite(v) else FAILED
 
 
 def _gradient(rider, space, cadence_rpm, x, *, rtol, atol, cycles, mode, threads,
@@ -311,60 +401,67 @@ def gradient(rider: Rider, cadence_rpm: float, x, ring="free", *, rtol: float = 
 def _nlopt_grad_run(alg, obj, x0, lo, hi, budget, hist, xtol_rel=1e-6, ftol_rel=1e-9):
     """A gradient-based NLopt method in the unit box z = (x - lo) / (hi - lo), the objective
     divided by s = 20 |dP/dz(x0)| (so the first steepest-ascent step, the scaled gradient, is
-    0.05 long: derived from the identity start Hessian of SLSQP and L-BFGS).  Returns
-    (x, message, success) as :func:`_nlopt_run`."""
+    0.05 long: derived from the identity start Hessian of SLSQP and L-BFGS), with at most
+    ``budget`` evaluations (the start included).  Returns (x, message, success) as
+    :func:`_nlopt_run`."""
     import nlopt
 
-    w = hi - lo
-    x0 = np.clip(np.asarray(x0, float), lo, hi)
-    v0, g0 = obj.value_and_grad(x0)
-    hist.append((obj.nfev, obj.best[0]))
-    if budget <= 1 or v0 == FAILED:
-        return x0, "start point failed" if v0 == FAILED else "maxeval reached", False
-    gz0 = float(np.linalg.norm(g0 * w))
-    scale = 20.0 * gz0 if gz0 > 0 else 1.0
-    cache = {"z": (x0 - lo) / w, "v": v0, "g": g0}
-    nfev_end = obj.nfev - 1 + int(budget)  # a hard cap: NLopt's LBFGS may overrun maxeval
-    opt = nlopt.opt(getattr(nlopt, alg), len(x0))
-    opt.set_lower_bounds(np.zeros(len(x0)))
-    opt.set_upper_bounds(np.ones(len(x0)))
-    opt.set_maxeval(int(budget))  # the start evaluation is reused once, below
-    opt.set_xtol_rel(xtol_rel)
-    opt.set_ftol_rel(ftol_rel)
+    budget = int(budget)
+    if budget < 1 or obj.interrupt:
+        return None, _stop_message(obj) if obj.interrupt else "no evaluations left", False
+    with obj.stage(budget):
+        w = hi - lo
+        x0 = np.clip(np.asarray(x0, float), lo, hi)
+        try:
+            v0, g0 = obj.value_and_grad(x0)
+        except (_BudgetSpent, _Interrupted):
+            return None, _stop_message(obj), False
+        hist.append((obj.nfev, obj.best[0]))
+        if budget == 1 or v0 == FAILED:
+            return x0, "start point failed" if v0 == FAILED else "maxeval reached", False
+        gz0 = float(np.linalg.norm(g0 * w))
+        scale = 20.0 * gz0 if gz0 > 0 else 1.0
+        cache = {"z": (x0 - lo) / w, "v": v0, "g": g0}
+        opt = nlopt.opt(getattr(nlopt, alg), len(x0))
+        opt.set_lower_bounds(np.zeros(len(x0)))
+        opt.set_upper_bounds(np.ones(len(x0)))
+        opt.set_maxeval(budget)  # the start evaluation is reused once, below
+        opt.set_xtol_rel(xtol_rel)
+        opt.set_ftol_rel(ftol_rel)
 
-    def f(z, grad):
-        z = np.asarray(z, float)
-        if cache["z"] is not None and np.array_equal(z, cache["z"]):
-            v, g = cache["v"], cache["g"]  # NLopt starts at x0, evaluated above
-            cache["z"] = None
-        else:
-            if obj.nfev >= nfev_end:
-                raise nlopt.ForcedStop("evaluation budget spent")
-            x = lo + np.clip(z, 0.0, 1.0) * w
-            if grad.size > 0:
-                v, g = obj.value_and_grad(x)
+        def f(z, grad):
+            z = np.asarray(z, float)
+            if cache["z"] is not None and np.array_equal(z, cache["z"]):
+                v, g = cache["v"], cache["g"]  # NLopt starts at x0, evaluated above
+                cache["z"] = None
             else:
-                v, g = obj(x), None
-            hist.append((obj.nfev, obj.best[0]))
-        if grad.size > 0:
-            grad[:] = g * w / scale
-        return v / scale
+                # the stage's limit is the hard cap (NLopt's LBFGS may overrun maxeval)
+                x = lo + np.clip(z, 0.0, 1.0) * w
+                if grad.size > 0:
+                    v, g = obj.value_and_grad(x)
+                else:
+                    v, g = obj(x), None
+                hist.append((obj.nfev, obj.best[0]))
+            if grad.size > 0:
+                grad[:] = g * w / scale
+            return v / scale
 
-    opt.set_max_objective(f)
-    try:
-        z = opt.optimize((x0 - lo) / w)
-        code = opt.last_optimize_result()
-        msg = {1: "success", 2: "stopval reached", 3: "ftol reached", 4: "xtol reached",
-               5: "maxeval reached", 6: "maxtime reached"}.get(code, "finished")
-        return lo + np.clip(z, 0, 1) * w, msg, code in (1, 2, 3, 4)
-    except nlopt.ForcedStop:
-        return None, "maxeval reached", False
-    except KeyboardInterrupt:
-        return None, _INTERRUPTED, False
-    except nlopt.RoundoffLimited:
-        return None, "roundoff limited", True
-    except RuntimeError as exc:
-        return None, f"NLopt failure: {exc}", False
+        opt.set_max_objective(_guarded(obj, f))
+        try:
+            z = opt.optimize((x0 - lo) / w)
+            code = opt.last_optimize_result()
+            msg = {1: "success", 2: "stopval reached", 3: "ftol reached", 4: "xtol reached",
+                   5: "maxeval reached", 6: "maxtime reached"}.get(code, "finished")
+            return lo + np.clip(z, 0, 1) * w, msg, code in (1, 2, 3, 4)
+        except nlopt.ForcedStop:
+            return None, _stop_message(obj), False
+        except KeyboardInterrupt:
+            obj.interrupt = True
+            return None, _INTERRUPTED, False
+        except nlopt.RoundoffLimited:
+            return None, "roundoff limited", True
+        except RuntimeError as exc:
+            return None, f"NLopt failure: {exc}", False
 
 
 def _multistart(alg, obj, space, x0, budget, seed, hist, ms_options):
@@ -391,16 +488,16 @@ def _multistart(alg, obj, space, x0, budget, seed, hist, ms_options):
         else:
             xs = np.clip(x0 + rng.normal(0.0, float(opts["spread"]), len(x0)) * (hi - lo), lo, hi)
         left = budget - obj.nfev
-        if left < 2:
+        if left < 1:
             break
         _, m, s = _nlopt_grad_run(alg, obj, xs, lo, hi, min(per, left), hist)
         msgs.append(m)
         ok = ok or s
-        if m == _INTERRUPTED:  # Ctrl-C: no further starts, no polish
+        if obj.interrupt:  # Ctrl-C: no further starts, no polish
             break
     msg = f"{alg} x {len(msgs)} starts: " + ", ".join(msgs)
     left = budget - obj.nfev
-    if k > 1 and left >= 2 and obj.best[1] is not None and _INTERRUPTED not in msg:
+    if k > 1 and left >= 2 and obj.best[1] is not None and not obj.interrupt:
         _, m, ok = _nlopt_grad_run(alg, obj, obj.best[1], lo, hi, left, hist)
         msg += f"; from the best: {m}"
     return msg, ok
@@ -438,50 +535,63 @@ class _Progress:
 
 
 def _nlopt_run(alg, obj, x0, lo, hi, budget, seed, hist, local=None, after_eval=None):
+    """NLopt method ``alg`` from x0 with at most ``budget`` evaluations (the objective's stage
+    limit is the hard cap: NLopt takes a maxeval of 0 or less as no limit, and MLSL's local
+    runs may overrun it).  Returns (x or None, message, success); the run's best point is the
+    objective's, ``obj.best``."""
     import nlopt
 
-    opt = nlopt.opt(getattr(nlopt, alg), len(x0))
-    nlopt.srand(int(seed))
-    opt.set_lower_bounds(lo)
-    opt.set_upper_bounds(hi)
-    opt.set_maxeval(int(budget))
-    if alg == "G_MLSL_LDS":
-        loc = nlopt.opt(nlopt.LN_BOBYQA, len(x0))
-        loc.set_xtol_rel(1e-4)
-        loc.set_maxeval(max(50, int(budget) // 10))
-        opt.set_local_optimizer(loc)
+    budget = int(budget)
+    if budget < 1 or obj.interrupt:
+        return None, _stop_message(obj) if obj.interrupt else "no evaluations left", False
+    with obj.stage(budget):
+        opt = nlopt.opt(getattr(nlopt, alg), len(x0))
+        nlopt.srand(int(seed))
+        opt.set_lower_bounds(lo)
+        opt.set_upper_bounds(hi)
+        opt.set_maxeval(budget)
+        if alg == "G_MLSL_LDS":
+            loc = nlopt.opt(nlopt.LN_BOBYQA, len(x0))
+            loc.set_xtol_rel(1e-4)
+            loc.set_maxeval(max(50, budget // 10))
+            opt.set_local_optimizer(loc)
 
-    def f(x, grad):
-        v = obj(x)
-        hist.append((obj.nfev, obj.best[0]))
-        if after_eval is not None:
-            after_eval()
-        return v
+        def f(x, grad):
+            v = obj(x)
+            hist.append((obj.nfev, obj.best[0]))
+            if after_eval is not None:
+                after_eval()
+            return v
 
-    opt.set_max_objective(f)
-    if alg.startswith("LN"):
-        opt.set_xtol_rel(1e-6)
-        opt.set_initial_step((hi - lo) * 0.05)
-    try:
-        if alg.startswith("LN") and budget > 1:
-            # a local method starts from x0, but BOBYQA moves a start that lies within its
-            # initial step of a bound before the first evaluation (Powell 2009): evaluate x0
-            # itself first, so a refinement never ends below its starting point
-            f(np.clip(x0, lo, hi), None)
-            opt.set_maxeval(int(budget) - 1)
-        x = opt.optimize(np.clip(x0, lo, hi))
-        msg = {1: "success", 2: "stopval reached", 3: "ftol reached", 4: "xtol reached",
-               5: "maxeval reached", 6: "maxtime reached"}.get(opt.last_optimize_result(),
-                                                               "finished")
-        return x, msg, opt.last_optimize_result() in (1, 2, 3, 4)
-    except KeyboardInterrupt:
-        return None, _INTERRUPTED, False
-    except ck.CheckpointError:
-        raise
-    except nlopt.RoundoffLimited:
-        return None, "roundoff limited", True
-    except RuntimeError as exc:
-        return None, f"NLopt failure: {exc}", False
+        opt.set_max_objective(_guarded(obj, f))
+        if alg.startswith("LN"):
+            opt.set_xtol_rel(1e-6)
+            opt.set_initial_step((hi - lo) * 0.05)
+        try:
+            if alg.startswith("LN"):
+                # a local method starts from x0, but BOBYQA moves a start that lies within its
+                # initial step of a bound before the first evaluation (Powell 2009): evaluate
+                # x0 itself first, so a refinement never ends below its starting point
+                f(np.clip(x0, lo, hi), None)
+                if budget == 1:
+                    return np.clip(x0, lo, hi), "maxeval reached", False
+                opt.set_maxeval(budget - 1)
+            x = opt.optimize(np.clip(x0, lo, hi))
+            code = opt.last_optimize_result()
+            msg = {1: "success", 2: "stopval reached", 3: "ftol reached", 4: "xtol reached",
+                   5: "maxeval reached", 6: "maxtime reached"}.get(code, "finished")
+            return x, msg, code in (1, 2, 3, 4)
+        except (nlopt.ForcedStop, _BudgetSpent, _Interrupted):
+            return None, _stop_message(obj), False
+        except KeyboardInterrupt:
+            obj.interrupt = True
+            return None, _INTERRUPTED, False
+        except ck.CheckpointError:
+            raise
+        except nlopt.RoundoffLimited:
+            return None, "roundoff limited", True
+        except RuntimeError as exc:
+            return None, f"NLopt failure: {exc}", False
 
 
 def sa_schedule(n: int, max_evals: int, chains: int = 2, temperatures: int = 12) -> dict:
@@ -590,7 +700,12 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str =
     (rider, cadence, ring, method, seed, budget, x0, chains, tolerances, mode, cycles,
     ``sa_options``; not ``threads``), so a sequence of optimizations such as
     :func:`chainopt.study.optimal_ring` can share one file, and a run whose settings changed
-    never picks up another run's state.  One process at a time may write a checkpoint file.
+    never picks up another run's state.  The file is locked while a run writes it: a second
+    writer gets :class:`chainopt.CheckpointError` ("in use by another run (pid N)").  A tampered
+    or corrupted checkpoint is a CheckpointError on resume; with ``resume=False`` an unusable
+    file is set aside as ``<file>.bad`` with a :class:`chainopt.ChainoptWarning`; a resume that
+    finds no entry for its settings warns how the closest saved run differs
+    (:mod:`chainopt._checkpoint`).
 
     What is resumable: simulated annealing (``"sa"`` and the first stage of
     ``"pipeline:sa+..."``) from its saved state (points, values, step lengths, temperatures,
@@ -673,98 +788,114 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str =
     obj = Objective(rider, cadence_rpm, space, rtol=rtol, atol=atol, threads=threads, mode=mode,
                     cycles=cycles)
     ckpt = None
-    if checkpoint is not None:
-        settings = ck.optimize_settings(rider, cadence_rpm, ring, method, seed, max_evals, x0,
-                                        chains, rtol, atol, mode, sa_options, cycles)
-        ckpt = ck.RunCheckpoint(checkpoint, settings, checkpoint_every, bool(resume), obj)
-        done = ckpt.entry.get("done")
-        if done is not None:
-            return _result(obj, space, np.asarray(done["x"], float),
-                           float(done["mean_crank_power"]),
-                           int(done["nfev"]), int(done["nfail"]), done["message"],
-                           bool(done["success"]), done["history"], method, seed, cadence_rpm,
-                           float(ckpt.entry.get("wall_time", 0.0)),
-                           done.get("verified_power"))
-    if progress is None:
-        progress = sys.stderr.isatty() or "ipykernel" in sys.modules
-    bar = _Progress(max_evals, f"{method} {cadence_rpm:g} rpm", progress)
-    t0 = time.perf_counter()
-    hist = []
-    success, msg = False, ""
-    after = ckpt.after_eval if ckpt is not None else None
-    if m == "sa":
-        res = _run_sa(obj, space, x0, max_evals, seed, chains, sa_options, bar, ckpt)
-        msg, success = res.message, res.converged
-        hist = res.history
-        interrupted = res.interrupted
-    elif m == "pipeline":
-        g, loc = stages
-        gbudget = int(round(max_evals * _global_share(g)))
-        if g == "sa":
-            res = _run_sa(obj, space, x0, gbudget, seed, chains, sa_options, bar, ckpt)
-            msg1, interrupted = res.message, res.interrupted
-            hist.extend(res.history)
-            if ckpt is not None and not interrupted and ckpt.start_nlopt():
-                ckpt.write()  # the annealing stage is over: a resumed run does not repeat it
-        else:
-            if ckpt is not None:
-                ckpt.start_nlopt()
-            _, msg1, _ = _nlopt_run(g, obj, x0, space.lower, space.upper, gbudget, seed, hist,
-                                    after_eval=after)
-            interrupted = msg1 == _INTERRUPTED
-        if interrupted:
-            msg, success = f"{g}: {msg1}; {loc} skipped", False
-        else:
-            start = obj.best[1] if obj.best[1] is not None else x0
-            if loc in NLOPT_GRADIENT:
-                # the local stage re-evaluates its start at its own tolerances: the global
-                # stage's best value (a maximum over evaluations at looser tolerances) is not
-                # comparable with its values
-                obj.rtol, obj.atol = grad_rtol, grad_atol
-                global_best, obj.best = obj.best, (-math.inf, None)
-                xl, msg2, ok = _nlopt_grad_run(loc, obj, start, space.lower, space.upper,
-                                               max_evals - obj.nfev, hist)
-                if obj.best[1] is None:
-                    obj.best = global_best
+    try:
+        if checkpoint is not None:
+            settings = ck.optimize_settings(rider, cadence_rpm, ring, method, seed, max_evals, x0,
+                                            chains, rtol, atol, mode, sa_options, cycles)
+            ckpt = ck.RunCheckpoint(checkpoint, settings, checkpoint_every, bool(resume), obj)
+            done = ckpt.entry.get("done")
+            if done is not None:
+                return _result(obj, space, np.asarray(done["x"], float),
+                               float(done["mean_crank_power"]),
+                               int(done["nfev"]), int(done["nfail"]), done["message"],
+                               bool(done["success"]), done["history"], method, seed, cadence_rpm,
+                               float(ckpt.entry.get("wall_time", 0.0)),
+                               done.get("verified_power"))
+        if progress is None:
+            progress = sys.stderr.isatty() or "ipykernel" in sys.modules
+        bar = _Progress(max_evals, f"{method} {cadence_rpm:g} rpm", progress)
+        obj.limit = max_evals  # a hard cap for every method and stage
+        with _sigint_stops(obj):
+            t0 = time.perf_counter()
+            hist = []
+            success, msg = False, ""
+            after = ckpt.after_eval if ckpt is not None else None
+            if m == "sa":
+                res = _run_sa(obj, space, x0, max_evals, seed, chains, sa_options, bar, ckpt)
+                msg, success = res.message, res.converged
+                hist = res.history
+                interrupted = res.interrupted
+            elif m == "pipeline":
+                g, loc = stages
+                gbudget = int(round(max_evals * _global_share(g)))
+                if g == "sa":
+                    res = _run_sa(obj, space, x0, gbudget, seed, chains, sa_options, bar, ckpt)
+                    msg1, interrupted = res.message, res.interrupted
+                    hist.extend(res.history)
+                    if ckpt is not None and not interrupted and ckpt.start_nlopt():
+                        # the annealing stage is over: a resumed run does not repeat it
+                        ckpt.write()
+                else:
+                    if ckpt is not None:
+                        ckpt.start_nlopt()
+                    _, msg1, _ = _nlopt_run(g, obj, x0, space.lower, space.upper, gbudget, seed,
+                                            hist, after_eval=after)
+                    interrupted = msg1 == _INTERRUPTED
+                if interrupted:
+                    msg, success = f"{g}: {msg1}; {loc} skipped", False
+                else:
+                    start = obj.best[1] if obj.best[1] is not None else x0
+                    if loc in NLOPT_GRADIENT:
+                        # the local stage re-evaluates its start at its own tolerances: the
+                        # global stage's best value (a maximum over evaluations at looser
+                        # tolerances) is not comparable with its values
+                        obj.rtol, obj.atol = grad_rtol, grad_atol
+                        global_best, obj.best = obj.best, (-math.inf, None)
+                        xl, msg2, ok = _nlopt_grad_run(loc, obj, start, space.lower, space.upper,
+                                                       max_evals - obj.nfev, hist)
+                        if obj.best[1] is None:
+                            obj.best = global_best
+                    else:
+                        xl, msg2, ok = _nlopt_run(loc, obj, start, space.lower, space.upper,
+                                                  max_evals - obj.nfev, seed, hist,
+                                                  after_eval=after)
+                    msg, success = f"{g}: {msg1}; {loc}: {msg2}", ok
+                    interrupted = msg2 == _INTERRUPTED
+            elif m == "multistart":
+                msg, success = _multistart(ms_alg, obj, space, x0, max_evals, seed, hist,
+                                           ms_options)
+                interrupted = _INTERRUPTED in msg
+            elif m in NLOPT_GRADIENT:
+                _, msg, success = _nlopt_grad_run(m, obj, x0, space.lower, space.upper,
+                                                  max_evals, hist)
+                interrupted = msg == _INTERRUPTED
             else:
-                xl, msg2, ok = _nlopt_run(loc, obj, start, space.lower, space.upper,
-                                          max_evals - obj.nfev, seed, hist, after_eval=after)
-            msg, success = f"{g}: {msg1}; {loc}: {msg2}", ok
-            interrupted = msg2 == _INTERRUPTED
-    elif m == "multistart":
-        msg, success = _multistart(ms_alg, obj, space, x0, max_evals, seed, hist, ms_options)
-        interrupted = _INTERRUPTED in msg
-    elif m in NLOPT_GRADIENT:
-        _, msg, success = _nlopt_grad_run(m, obj, x0, space.lower, space.upper, max_evals, hist)
-        interrupted = msg == _INTERRUPTED
-    else:
+                if ckpt is not None:
+                    ckpt.start_nlopt()
+                _, msg, success = _nlopt_run(m, obj, x0, space.lower, space.upper, max_evals,
+                                             seed, hist, after_eval=after)
+                interrupted = msg == _INTERRUPTED
+        bar.close()
+        wall = time.perf_counter() - t0
+        fbest, xbest = obj.best
+        if xbest is None:
+            if obj.nfev == 0:
+                raise OptimizationError(
+                    "the optimization evaluated no point" + (" (interrupted by Ctrl-C before the "
+                                                             "first evaluation)" if obj.interrupt
+                                                             else f" ({msg})"))
+            raise OptimizationError(f"every one of the {obj.nfev} evaluations failed (each "
+                                    "simulation of a design failed; see chainopt.simulate for why)")
+        verified = verify_power(obj, xbest)
         if ckpt is not None:
-            ckpt.start_nlopt()
-        _, msg, success = _nlopt_run(m, obj, x0, space.lower, space.upper, max_evals, seed, hist,
-                                     after_eval=after)
-        interrupted = msg == _INTERRUPTED
-    bar.close()
-    wall = time.perf_counter() - t0
-    fbest, xbest = obj.best
-    if xbest is None:
-        raise RuntimeError(f"every one of the {obj.nfev} evaluations failed")
-    verified = verify_power(obj, xbest)
-    if ckpt is not None:
-        wall = ckpt.wall0 + time.perf_counter() - ckpt.t0
-        if not interrupted:
-            h = [tuple(e) for e in hist] if hist else [(obj.nfev, fbest)]
-            ckpt.entry = {"done": {"x": xbest, "mean_crank_power": fbest, "nfev": obj.nfev,
-                                   "nfail": obj.nfail, "message": msg, "success": bool(success),
-                                   "history": h, "verified_power": verified}}
-            ckpt.write()
-            wall = ckpt.entry["wall_time"]
-    grad_cost = math.nan
-    if obj.grad_times:
-        grad_cost = float(np.median(obj.grad_times)) / obj.sim_time(xbest)
-    return _result(obj, space, xbest, fbest, obj.nfev, obj.nfail, msg, success, hist, method,
-                   seed, cadence_rpm, wall, verified, ngrad=obj.ngrad, grad_cost=grad_cost,
-                   trace=np.array(obj.trace, float).reshape(-1, 4))
+            wall = ckpt.wall0 + time.perf_counter() - ckpt.t0
+            if not interrupted:
+                h = [tuple(e) for e in hist] if hist else [(obj.nfev, fbest)]
+                ckpt.entry = {"done": {"x": xbest, "mean_crank_power": fbest, "nfev": obj.nfev,
+                                       "nfail": obj.nfail, "message": msg, "success": bool(success),
+                                       "history": h, "verified_power": verified}}
+                ckpt.write()
+                wall = ckpt.entry["wall_time"]
+        grad_cost = math.nan
+        if obj.grad_times:
+            grad_cost = float(np.median(obj.grad_times)) / obj.sim_time(xbest)
+        return _result(obj, space, xbest, fbest, obj.nfev, obj.nfail, msg, success, hist, method,
+                       seed, cadence_rpm, wall, verified, ngrad=obj.ngrad, grad_cost=grad_cost,
+                       trace=np.array(obj.trace, float).reshape(-1, 4))
 
+    finally:
+        if ckpt is not None:
+            ckpt.close()  # the checkpoint file's lock
 
 def _result(obj, space, xbest, fbest, nfev, nfail, msg, success, hist, method, seed, cadence_rpm,
             wall, verified=None, ngrad=0, grad_cost=math.nan, trace=None) -> OptResult:

@@ -327,16 +327,23 @@ int co_simulate_sens(const co_model *m, const co_ring *ring, const co_simopts *o
 
 /* Mean crank power (both legs, analysed cycle) of n (ring, excitation) points on `nthreads`
  * threads.  rings: n x 5 (a, b, n1, n2, phi); excs: n x CO_NEXC; other options from `opt`
- * (its exc is ignored).  status[i] is the co_simulate status of point i (power 0 on failure). */
+ * (its exc is ignored).  status[i] is the co_simulate status of point i (power 0 on failure);
+ * residual (may be NULL) receives each point's co_energy_residual (nan on failure). */
 int co_simulate_batch(const co_model *m, const co_simopts *opt, int n, const double *rings,
-                      const double *excs, int nthreads, double *power, int *status, char *err,
-                      size_t errsz);
+                      const double *excs, int nthreads, double *power, int *status,
+                      double *residual, char *err, size_t errsz);
 
 /* As co_simulate_batch with the rings given as structs of any kind: nrings = 1 (every point uses
  * rings[0], e.g. a fixed commercial ring) or nrings = n (one ring per point). */
 int co_simulate_batch_rings(const co_model *m, const co_simopts *opt, int n, const co_ring *rings,
                             int nrings, const double *excs, int nthreads, double *power,
-                            int *status, char *err, size_t errsz);
+                            int *status, double *residual, char *err, size_t errsz);
+
+/* Relative energy residual of a simulation's analysed cycle, both legs together:
+ * |sum_legs (W_crank - (W_mt + W_passive - (E_end - E_start)))| / max(|sum_legs W_crank|, 1e-12),
+ * the balance of work and leg mechanical energy that holds exactly for the model's equations
+ * (the EnergyAccount of python/chainopt/simulate.py); what is left is integration error. */
+double co_energy_residual(const co_simresult *r, int nact);
 
 #ifdef __cplusplus
 }
