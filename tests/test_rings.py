@@ -9,6 +9,8 @@ import pytest
 import chainopt
 from chainopt import Chainring, _core, paper_optimum, rings
 
+import golden
+
 P42 = 42 * 0.0127  # perimeter of a 42-tooth ring [m]
 R42 = P42 / (2 * math.pi)  # its perimeter-equivalent radius [m]
 LIB = rings.library()
@@ -275,21 +277,25 @@ def rider():
 
 
 def test_circular_and_paper_ring_power_unchanged(rider):
-    """Mean crank power recorded before general rings were added (90 rpm, default excitation,
-    rtol = atol = 1e-5): the superellipse path must give the same numbers (bit-identical on the
-    reference platform)."""
-    before = {"circular": (Chainring.circular(), 433.6916533086577),
-              "paper 90": (paper_optimum(90), 441.94089328097823)}
-    for ring, p in before.values():
-        res = chainopt.simulate(rider, ring, cadence_rpm=90, rtol=1e-5, atol=1e-5)
-        assert res.mean_crank_power == pytest.approx(p, rel=1e-12)
-    # the optimizer's batch path, fixed circular and fixed paper ring
+    """Mean crank power of the default excitation on the circle and the paper's 90-rpm ring
+    against the references of tests/data/golden.json (rtol 1e-10), at rtol 1e-8 and at the
+    default 1e-5, each within ten times the error measured for that setting (golden.py); the
+    optimizer's batch path gives the same bits as simulate for the same ring on this machine."""
     from chainopt.design import DesignSpace
     from chainopt.optimize import Objective
-    for ring, p in (("circular", 433.6955765191651), (paper_optimum(90), 441.93042141663193)):
-        space = DesignSpace(ring=ring)
-        obj = Objective(rider, 90, space, rtol=1e-5, atol=1e-5, threads=1)
-        assert obj.batch(space.circle_start()[None, :])[0] == pytest.approx(p, rel=1e-12)
+    for name, ring in (("circular_90", Chainring.circular()), ("paper90_90", paper_optimum(90))):
+        for tol in (1e-8, 1e-5):
+            res = chainopt.simulate(rider, ring, cadence_rpm=90, rtol=tol, atol=tol,
+                                    record=False)
+            assert res.mean_crank_power == pytest.approx(golden.power(name),
+                                                         rel=golden.power_rel_tol(tol)), tol
+    # the optimizer's batch path: the design space's ring of a fixed ring is that ring, so
+    # both paths do the same arithmetic (two runs on one machine: equal bits)
+    ring = paper_optimum(90)
+    space = DesignSpace(ring=ring)
+    obj = Objective(rider, 90, space, rtol=1e-5, atol=1e-5, threads=1)
+    direct = chainopt.simulate(rider, ring, cadence_rpm=90, rtol=1e-5, atol=1e-5, record=False)
+    assert obj.batch(space.circle_start()[None, :])[0] == direct.mean_crank_power
 
 
 def test_fourier_and_superellipse_ellipse_simulate_alike(rider):
@@ -343,7 +349,9 @@ def test_optimizer_accepts_a_fixed_general_ring(rider):
     obj = Objective(rider, 90, space, rtol=1e-4, atol=1e-4, threads=2)
     p = obj.batch(np.vstack([x, x]))
     ref = chainopt.simulate(rider, ring, cadence_rpm=90, rtol=1e-4, atol=1e-4, record=False)
-    np.testing.assert_allclose(p, ref.mean_crank_power, rtol=1e-12)
+    # the batch path (two threads) and simulate do the same arithmetic on the same ring: two
+    # runs on one machine, equal bits
+    np.testing.assert_array_equal(p, ref.mean_crank_power)
     res = chainopt.optimize(rider, 90, ring=ring, method="LN_BOBYQA", max_evals=3, threads=1,
                             progress=False)
     assert res.ring is ring and res.nfev == 3 and res.nfail == 0

@@ -36,6 +36,8 @@ from chainopt import _core
 from chainopt.design import DesignSpace
 from chainopt.optimize import GRADIENT_RTOL, Objective, gradient, optimize
 
+import golden
+
 RPM = 90.0
 FD_RTOL = 1e-10
 SENS_RTOL = 1e-9
@@ -177,14 +179,21 @@ def test_power_of_the_gradient_run_is_the_simulated_power(rider, sens):
 
 def test_fixed_ring_gradient_and_objective(rider):
     """A fixed ring has the 40 excitation components, the same as the free ring's; the
-    Objective's gradient is gradient()'s and counts as an evaluation."""
+    Objective's gradient is gradient()'s and counts as an evaluation.
+
+    The two design spaces integrate different sensitivity systems (40 and 45), so their step
+    sequences differ: at rtol 1e-5 their gradients were 6.6e-4 of the norm apart here and 2.2e-3
+    with another CPU's libm paths; at 1e-7 3.8e-9 (tests/data/golden.json).  The bound, 1e-3 of
+    the norm at 1e-7, is ten times the gradient's own error at 1e-6 against central differences
+    (4e-4, test_gradient_matches_central_differences), which bounds both."""
     x = SPACE.circle_start()
-    pc, gc = gradient(rider, RPM, x[:40], ring="circular", rtol=1e-5)
-    pf, gf = gradient(rider, RPM, x, ring="free", rtol=1e-5)
+    pc, gc = gradient(rider, RPM, x[:40], ring="circular", rtol=1e-7)
+    pf, gf = gradient(rider, RPM, x, ring="free", rtol=1e-7)
     assert gc.shape == (40,) and gf.shape == (45,)
-    assert pc == pytest.approx(pf, rel=1e-4)
+    assert pc == pytest.approx(pf, rel=golden.power_rel_tol(1e-8))
     np.testing.assert_allclose(gc, gf[:40], atol=1e-3 * np.linalg.norm(gf))
-    obj = Objective(rider, RPM, DesignSpace("circular"), rtol=1e-5, atol=1e-5)
+    # the Objective calls gradient() with the same settings: one machine, equal bits
+    obj = Objective(rider, RPM, DesignSpace("circular"), rtol=1e-7, atol=1e-7)
     v, g = obj.value_and_grad(x[:40])
     assert obj.nfev == 1 and obj.ngrad == 1 and obj.best[0] == v
     np.testing.assert_array_equal(g, gc)

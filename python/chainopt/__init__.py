@@ -24,7 +24,8 @@ from .excitation import GROUPS, Excitation
 from .rider import ACTUATORS, Rider
 from .errors import (AccuracyError, ChainoptError, ChainoptWarning, CheckpointError,
                      IntegrationError, ModelError, OptimizationError)
-from .simulate import EnergyAccount, SimResult, simulate
+from .simulate import (ATOL_MAX, ENERGY_RESIDUAL_MAX, RTOL_MAX, EnergyAccount, SimResult,
+                       simulate)
 from .design import DesignSpace
 from .optimize import OptResult, gradient, optimize
 from . import study
@@ -35,6 +36,9 @@ __version__ = "0.1.0"
 
 __all__ = [
     "ACTUATORS",
+    "ATOL_MAX",
+    "ENERGY_RESIDUAL_MAX",
+    "RTOL_MAX",
     "GROUPS",
     "AccuracyError",
     "ChainoptError",

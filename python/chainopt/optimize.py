@@ -43,6 +43,7 @@ import signal
 import sys
 import threading
 import time
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -53,7 +54,8 @@ from . import _validate as V
 from .anneal import anneal
 from .chainring import Chainring
 from .design import N_EXC, DesignSpace
-from .errors import ChainoptError, OptimizationError
+from .errors import AccuracyError, ChainoptError, ChainoptWarning, OptimizationError
+from .simulate import ENERGY_RESIDUAL_MAX, RTOL_MAX, check_tolerances
 from .excitation import Excitation
 from .rider import Rider
 
@@ -113,6 +115,9 @@ class OptResult:
     grad_cost: float = math.nan
     #: (k, 4): evaluations, gradient evaluations, wall time [s] and best power [W] so far
     trace: np.ndarray = field(repr=False, default=None)
+    #: evaluations rejected (scored as failed, counted in nfail) because their energy residual
+    #: exceeded :data:`chainopt.simulate.ENERGY_RESIDUAL_MAX`
+    ninaccurate: int = 0
 
     @property
     def sim_equivalents(self) -> float:
@@ -203,6 +208,7 @@ class Objective:
         self.nfev = 0
         self.nfail = 0
         self.ngrad = 0
+        self.ninaccurate = 0    # evaluations rejected for their energy residual (in nfail)
         self.limit = None      # hard cap on nfev (the run's max_evals)
         self.interrupt = False  # Ctrl-C seen (set by _sigint_stops)
         self.halted = False     # the current NLopt stage was stopped (budget or Ctrl-C)
@@ -289,9 +295,15 @@ class Objective:
         else:
             rings = self._rings(X)
             excs = np.array([self.space.exc_vector(x) for x in X])
-            p, st = _core.simulate_batch(self.rider.core, rings, excs, self.cadence_rpm,
-                                         threads=self.threads, cycles=self.cycles,
-                                         mode=self.mode, rtol=self.rtol, atol=self.atol)
+            p, st, resid = _core.simulate_batch(self.rider.core, rings, excs, self.cadence_rpm,
+                                                threads=self.threads, cycles=self.cycles,
+                                                mode=self.mode, rtol=self.rtol,
+                                                atol=self.atol, residual=True)
+            # a point whose energy balance does not close is not trusted: an optimizer would
+            # favour its integration error (scored as failed, counted in ninaccurate)
+            bad = (st == 0) & ~(resid <= ENERGY_RESIDUAL_MAX)
+            self.ninaccurate += int(bad.sum())
+            st = np.where(bad, -100, st)
             p = np.where(st == 0, p, np.nan)
             if self.log is not None:
                 self.log.extend([ck.x_digest(x), float(v), bool(s != 0)]
@@ -317,9 +329,13 @@ class Objective:
         self._admit(1)
         t = time.perf_counter()
         try:
-            p, g = _gradient(self.rider, self.space, self.cadence_rpm, x, rtol=self.rtol,
-                             atol=self.atol, cycles=self.cycles, mode=self.mode,
-                             threads=min(2, self.threads), max_steps=GRADIENT_MAX_STEPS)
+            p, g, resid = _gradient(self.rider, self.space, self.cadence_rpm, x,
+                                    rtol=self.rtol, atol=self.atol, cycles=self.cycles,
+                                    mode=self.mode, threads=min(2, self.threads),
+                                    max_steps=GRADIENT_MAX_STEPS)
+            if resid > ENERGY_RESIDUAL_MAX:
+                self.ninaccurate += 1
+                p = math.nan
         except (ChainoptError, ValueError):
             p, g = math.nan, None
         dt = time.perf_counter() - t
@@ -366,7 +382,16 @@ def _gradient(rider, space, cadence_rpm, x, *, rtol, atol, cycles, mode, threads
     if space.free_ring:
         g = g.copy()
         g[N_EXC + 4] *= math.pi / 180.0  # phi in degrees in x, radians in C
-    return float(sum(info["mean_power"])), g
+    return float(sum(info["mean_power"])), g, _info_residual(info)
+
+
+def _info_residual(info) -> float:
+    """Relative energy residual from the info dict of ``_core.simulate_grad`` (as
+    :attr:`chainopt.SimResult.energy_residual`)."""
+    crank = np.sum(info["crank_work"])
+    res = crank - (np.sum(info["mt_work"]) + np.sum(info["passive_work"])
+                   - (np.sum(info["energy1"]) - np.sum(info["energy0"])))
+    return float(abs(res) / max(abs(crank), 1e-12))
 
 
 def gradient(rider: Rider, cadence_rpm: float, x, ring="free", *, rtol: float = GRADIENT_RTOL,
@@ -389,13 +414,20 @@ def gradient(rider: Rider, cadence_rpm: float, x, ring="free", *, rtol: float = 
     if not isinstance(rider, Rider):
         raise TypeError(f"rider must be a chainopt.Rider, got {type(rider).__name__}")
     cadence_rpm = V.real("cadence_rpm", cadence_rpm, lo=0, lo_open=True, hi=400.0)
-    rtol = V.real("rtol", rtol, lo=0, lo_open=True, hi=1.0)
-    atol = rtol if atol is None else V.real("atol", atol, lo=0, lo_open=True, hi=1.0)
+    rtol, atol = check_tolerances(rtol, rtol if atol is None else atol)
+    cycles = V.integer("cycles", cycles, lo=1, hi=1000)
     threads = V.integer("threads", threads, lo=1, hi=2)
     max_steps = V.integer("max_steps", max_steps, lo=10)
     space = DesignSpace(ring=ring)
-    return _gradient(rider, space, cadence_rpm, np.asarray(x, float), rtol=rtol, atol=atol,
-                     cycles=cycles, mode=mode, threads=threads, max_steps=max_steps)
+    p, g, resid = _gradient(rider, space, cadence_rpm, np.asarray(x, float), rtol=rtol,
+                            atol=atol, cycles=cycles, mode=mode, threads=threads,
+                            max_steps=max_steps)
+    if resid > ENERGY_RESIDUAL_MAX:
+        warnings.warn(f"the energy balance of the analysed cycle closes only to {resid:.2e} of "
+                      f"the crank work (more than ENERGY_RESIDUAL_MAX = "
+                      f"{ENERGY_RESIDUAL_MAX:g}): power and gradient may be inaccurate; use a "
+                      f"tighter rtol (now {rtol:g})", ChainoptWarning, stacklevel=2)
+    return p, g
 
 
 def _nlopt_grad_run(alg, obj, x0, lo, hi, budget, hist, xtol_rel=1e-6, ftol_rel=1e-9):
@@ -756,11 +788,11 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str =
     if rtol is None:
         free_rtol, grad_rtol = DEFAULT_RTOL, GRADIENT_RTOL
     else:
-        free_rtol = grad_rtol = V.real("rtol", rtol, lo=0, lo_open=True, hi=1.0, hi_open=True)
+        free_rtol = grad_rtol = check_tolerances(rtol, RTOL_MAX)[0]
     if atol is None:
         free_atol, grad_atol = free_rtol, grad_rtol
     else:
-        free_atol = grad_atol = V.real("atol", atol, lo=0, lo_open=True, hi=1.0, hi_open=True)
+        free_atol = grad_atol = check_tolerances(RTOL_MAX, atol)[1]
     only_grad = m in NLOPT_GRADIENT or m == "multistart"
     rtol, atol = (grad_rtol, grad_atol) if only_grad else (free_rtol, free_atol)
     V.choice("mode", mode, ("chainline", "paper"))
@@ -910,21 +942,35 @@ def _result(obj, space, xbest, fbest, nfev, nfail, msg, success, hist, method, s
     elif abs(verified / fbest - 1.0) > 1e-3:
         msg += (f"; the best point re-simulated at a tighter tolerance gives {verified:.2f} W, "
                 f"not {fbest:.2f} W: rtol = {obj.rtol:g} is too loose for it")
+    if obj.ninaccurate:
+        msg += (f"; {obj.ninaccurate} evaluations scored as failed because their energy "
+                f"residual exceeded {ENERGY_RESIDUAL_MAX:g} (rtol = {obj.rtol:g} too loose there)")
     return OptResult(ring=best_ring, excitation=exc, mean_crank_power=verified, x=xbest,
                      nfev=nfev, nfail=nfail, message=msg, success=bool(success),
                      history=h, method=method, seed=seed, cadence_rpm=cadence_rpm,
                      wall_time=wall, space=space, objective_power=fbest,
                      interrupted=_INTERRUPTED in msg, ngrad=ngrad, grad_cost=grad_cost,
-                     trace=trace)
+                     trace=trace, ninaccurate=obj.ninaccurate)
 
 
 def verify_power(obj: "Objective", x) -> float:
-    """Mean crank power of design ``x`` re-simulated at rtol = atol = min(obj.rtol / 10, 1e-6)."""
+    """Mean crank power of design ``x`` re-simulated at rtol = atol = min(obj.rtol / 10, 1e-6)
+    (nan if that simulation fails).  Raises :class:`chainopt.AccuracyError` if even that
+    simulation's energy balance does not close to :data:`ENERGY_RESIDUAL_MAX`: its power would
+    mislead."""
     rt = min(obj.rtol / 10.0, 1e-6)
     space = obj.space
     rings = (obj._shared_ring if obj._shared_ring is not None
              else np.array([space.ring_params(x)]))
-    p, st = _core.simulate_batch(obj.rider.core, rings,
-                                 np.array([space.exc_vector(x)]), obj.cadence_rpm, threads=1,
-                                 cycles=obj.cycles, mode=obj.mode, rtol=rt, atol=rt)
-    return float(p[0]) if st[0] == 0 else math.nan
+    p, st, resid = _core.simulate_batch(obj.rider.core, rings,
+                                        np.array([space.exc_vector(x)]), obj.cadence_rpm,
+                                        threads=1, cycles=obj.cycles, mode=obj.mode, rtol=rt,
+                                        atol=rt, residual=True)
+    if st[0] != 0:
+        return math.nan
+    if not resid[0] <= ENERGY_RESIDUAL_MAX:
+        raise AccuracyError(f"the best point re-simulated at rtol = {rt:g} gives "
+                            f"{float(p[0]):.2f} W, but its energy balance closes only to "
+                            f"{resid[0]:.2e} of the crank work (ENERGY_RESIDUAL_MAX = "
+                            f"{ENERGY_RESIDUAL_MAX:g}): the result cannot be trusted")
+    return float(p[0])

@@ -130,6 +130,19 @@ class SimResult:
     excitation_pattern: Excitation | None = None
 
     @property
+    def energy_residual(self) -> float:
+        """Relative energy residual of the analysed cycle, |crank work - (musculotendon work +
+        passive work - change of mechanical energy)| / |crank work|, both legs: zero for the
+        model's equations, so a measure of the integration error.  Above
+        :data:`ENERGY_RESIDUAL_MAX` :func:`simulate` warns."""
+        return self.energy.relative_residual
+
+    @property
+    def accurate(self) -> bool:
+        """True if :attr:`energy_residual` is at most :data:`ENERGY_RESIDUAL_MAX`."""
+        return bool(self.energy_residual <= ENERGY_RESIDUAL_MAX)
+
+    @property
     def joint_angles_deg(self) -> np.ndarray:
         """``joint_angles`` in degrees (n, 2, 3)."""
         return np.degrees(self.joint_angles)
@@ -179,6 +192,40 @@ class SimResult:
 
 LINEAR_SOLVERS = {"arrow": 0, "dense": 1}
 
+#: largest CVODE rtol and atol the API accepts (simulate, gradient, optimize, studies).  Measured
+#: (``tools/accuracy_scan.py`` and the six cases of ``bench/bench_tolerance.py``: circular and
+#: Rankin & Neptune rings at 60/90/120 rpm against rtol 1e-9): at rtol = atol = 1e-4 the mean
+#: power is within 1.1e-3 and the energy residual below 7.4e-4 of the crank work; at 3e-4 the
+#: power is off by up to 1.4e-2 (residual 2.5e-2), at 1e-3 by up to 2.1e-1, and atol = 1e-2 gave
+#: 563.6 W for the 433.7 W of the default design.
+RTOL_MAX = 1e-4
+ATOL_MAX = 1e-4
+#: a simulation whose relative energy residual (:attr:`SimResult.energy_residual`) exceeds this
+#: warns (:class:`ChainoptWarning`); the optimizers score such a point as failed.  The balance
+#: holds for the model's equations, so the residual measures integration error.  It is a
+#: necessary check, not a sufficient one (``tools/accuracy_scan.py``, 600 random designs of the
+#: free-ring box at 60/90/120 rpm, 198 of them feasible, rtol 1e-5 against 1e-8): above 1e-3 it
+#: flags 18 designs, 12 of them with a power error above 1e-3, while 24 designs with such errors
+#: (up to 0.21) have residuals below it; at 1e-4 it would flag 114 of the 198.  At rtol 1e-8
+#: the residual stays below 8.4e-5 on all of them.
+ENERGY_RESIDUAL_MAX = 1e-3
+
+
+def check_tolerances(rtol, atol, *, rtol_name="rtol", atol_name="atol") -> tuple[float, float]:
+    """(rtol, atol) as floats in (0, RTOL_MAX] and (0, ATOL_MAX], or ValueError/TypeError
+    naming the argument, its value and the documented maximum."""
+    rtol = V.real(rtol_name, rtol, lo=0, lo_open=True)
+    atol = V.real(atol_name, atol, lo=0, lo_open=True)
+    for name, v, hi in ((rtol_name, rtol, RTOL_MAX), (atol_name, atol, ATOL_MAX)):
+        if v > hi:
+            raise ValueError(f"{name} must be <= {hi:g} (the largest tolerance that keeps the "
+                             f"mean crank power within about 1e-3 and the energy residual small; "
+                             f"see chainopt.simulate.RTOL_MAX), got {v!r}")
+        if v < 1e-13:
+            raise ValueError(f"{name} must be >= 1e-13 (below that CVODE cannot meet it in "
+                             f"double precision), got {v!r}")
+    return rtol, atol
+
 
 def simulate(rider: Rider, ring: Chainring, excitation: Excitation | None = None,
              cadence_rpm: float = 90.0, cycles: int = 4, *, mode: str = "chainline",
@@ -191,11 +238,14 @@ def simulate(rider: Rider, ring: Chainring, excitation: Excitation | None = None
     :class:`Excitation` (default pattern if None); ``cadence_rpm`` mean cadence; ``mode``
     effective-radius definition ('chainline' or 'paper'); ``rtol``, ``atol`` CVODE tolerances
     (atol on angles [rad], activations and normalized fiber lengths; x10 on rates, x1000 on work
-    integrals [J]); ``linear_solver`` 'arrow' (structured, default) or 'dense' (SUNDIALS dense
+    integrals [J]), each at most :data:`RTOL_MAX` / :data:`ATOL_MAX` = 1e-4; ``linear_solver`` 'arrow' (structured, default) or 'dense' (SUNDIALS dense
     with difference-quotient Jacobian, a reference); ``record=False`` skips the time series.
 
-    Raises :class:`IntegrationError` if CVODE fails (with time and crank angle), ValueError for
-    bad arguments or a seating the leg cannot reach.
+    Raises :class:`IntegrationError` if CVODE fails (with time and crank angle),
+    :class:`ModelError` for what the model cannot do (e.g. a seating the leg cannot reach) and
+    ValueError/TypeError for bad arguments.  Warns (:class:`ChainoptWarning`) when the energy
+    residual of the analysed cycle (:attr:`SimResult.energy_residual`) exceeds
+    :data:`ENERGY_RESIDUAL_MAX`, or when the muscles reached model limits.
     """
     if not isinstance(rider, Rider):
         raise TypeError(f"rider must be a chainopt.Rider, got {type(rider).__name__}")
@@ -209,8 +259,7 @@ def simulate(rider: Rider, ring: Chainring, excitation: Excitation | None = None
     cadence_rpm = V.real("cadence_rpm", cadence_rpm, lo=0, lo_open=True, hi=400.0)
     cycles = V.integer("cycles", cycles, lo=1, hi=1000)
     mode = ring.check_mode(V.choice("mode", mode, RADIUS_MODES))
-    rtol = V.real("rtol", rtol, lo=1e-12, hi=1e-2)
-    atol = V.real("atol", atol, lo=1e-14, hi=1e-2)
+    rtol, atol = check_tolerances(rtol, atol)
     samples_per_cycle = V.integer("samples_per_cycle", samples_per_cycle, lo=1, hi=100000)
     max_steps = V.integer("max_steps", max_steps, lo=10)
     V.choice("linear_solver", linear_solver, tuple(LINEAR_SOLVERS))
@@ -240,6 +289,13 @@ def simulate(rider: Rider, ring: Chainring, excitation: Excitation | None = None
         passive_work=np.array(info["passive_work"]),
         delta_mechanical_energy=np.array(info["energy1"]) - np.array(info["energy0"]),
         musculotendon_work_by_actuator=mtw)
+    if energy.relative_residual > ENERGY_RESIDUAL_MAX:
+        warnings.warn(f"the energy balance of the analysed cycle closes only to "
+                      f"{energy.relative_residual:.2e} of the crank work (more than "
+                      f"ENERGY_RESIDUAL_MAX = {ENERGY_RESIDUAL_MAX:g}): the integration is not "
+                      f"accurate here, and the mean crank power {sum(info['mean_power']):.2f} W "
+                      f"may be off by more than 0.1 %; simulate with a tighter rtol/atol "
+                      f"(now {rtol:g}/{atol:g})", ChainoptWarning, stacklevel=2)
     stats = {k: info[k] for k in ("nsteps", "nrhs", "njac", "nsetups", "nerrfails", "nniters",
                                   "nncfails", "nrhs_jac", "workspace_bytes",
                                   "crank_table_bytes")}
