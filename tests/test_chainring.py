@@ -238,3 +238,67 @@ def test_chainring_is_immutable_and_hashable():
     assert hash(ring) == hash(paper_optimum(90))
     assert ring == paper_optimum(90)
     assert ring.with_(phi=0.0).orientation_deg == pytest.approx(0.0, abs=1e-9)
+
+
+# --------------------------------------------------------------------------- periodic angles
+def _same_ring(r, ref, ori_tol):
+    """Same shape and orientation: the normalized scale factors exactly (they do not depend on
+    the rotation), the descriptors and the effective radius all round to rounding."""
+    assert (r.a, r.b, r.n1, r.n2) == (ref.a, ref.b, ref.n1, ref.n2)
+    assert r.ratio == pytest.approx(ref.ratio, rel=1e-12)
+    assert r.orientation_deg == pytest.approx(ref.orientation_deg, abs=ori_tol)
+    th = np.linspace(0.0, 2 * np.pi, 73)
+    assert np.allclose(r.radius(th), ref.radius(th), rtol=0, atol=1e-12 + ori_tol * 1e-3)
+
+
+@pytest.mark.parametrize("k", [1, -1, 2, -3, 10, 1000, -1000, 10**6])
+def test_orientation_is_periodic_and_reduced_exactly(k):
+    """ellipse(1.29, 91.8 + 360 k) is ellipse(1.29, 91.8): the orientation is reduced with
+    math.fmod (exact), so the only difference left is the rounding of 91.8 + 360 k itself
+    (half a float spacing of 360 k, 6e-8 deg at k = 1e6)."""
+    ref = Chainring.ellipse(1.29, 91.8)
+    deg = 91.8 + 360.0 * k
+    tol = 1e-12 + math.ulp(deg)
+    r = Chainring.ellipse(1.29, deg)
+    assert abs(math.degrees(r.phi) - math.fmod(deg, 360.0)) < 1e-12
+    assert math.degrees(r.phi) % 360.0 == pytest.approx(91.8, abs=tol)
+    _same_ring(r, ref, tol)
+    _same_ring(Chainring.superellipse(1.2, 1.0, 0.8, 1.1, deg),
+               Chainring.superellipse(1.2, 1.0, 0.8, 1.1, 91.8), tol)
+    e, e0 = Chainring.eccentric(0.01, deg), Chainring.eccentric(0.01, 91.8)
+    assert e.orientation_deg == pytest.approx(e0.orientation_deg, abs=tol)
+    f = Chainring.from_support([1.0, 0.0, 0.1], phi_deg=deg)
+    f0 = Chainring.from_support([1.0, 0.0, 0.1], phi_deg=91.8)
+    assert f.orientation_deg == pytest.approx(f0.orientation_deg, abs=tol)
+
+
+def test_huge_angles_are_rejected_never_a_circle():
+    """The probe's ellipse(1.29, 1e20) came out a circle (ratio 1.0): radians(1e20) = 1.7e18,
+    and the C core's directions theta - phi lost every digit.  Floats that large are 16384 deg
+    apart, so no angle is meant: a clear ValueError (the bound is 1e9 deg, 1.2e-7 deg spacing)."""
+    for deg in (1e20, -1e20, 1e12, 1.0000001e9):
+        with pytest.raises(ValueError, match=r"orientation_deg = .* too large to name a direction"):
+            Chainring.ellipse(1.29, deg)
+    with pytest.raises(ValueError, match="phi_deg = 1e"):
+        Chainring.superellipse(1.2, 1.0, 1.0, 1.0, 1e20)
+    with pytest.raises(ValueError, match="direction_deg"):
+        Chainring.eccentric(0.01, 1e20)
+    with pytest.raises(ValueError, match="phi = 1e"):
+        Chainring(1.29, 1.0, phi=1e20)          # radians given directly: bounded too
+    with pytest.raises(ValueError, match="run_angle_deg"):
+        paper_optimum(90).radius(0.0, run_angle_deg=1e20)
+    # the largest accepted angle still gives the exactly reduced ring, not a circle
+    big = Chainring.ellipse(1.29, chainopt.chainring.ANGLE_MAX_DEG)
+    assert big.ratio == pytest.approx(1.29, rel=1e-12)
+    assert big.orientation_deg == pytest.approx(math.fmod(1e9, 180.0), abs=1e-6)
+
+
+@pytest.mark.parametrize("sep", [",", " ", "\t", ", "])
+def test_from_file_detects_comma_or_whitespace(tmp_path, sep):
+    ref = Chainring.ellipse(1.29, 91.8)
+    xy = ref.outline(360) * 1e3
+    path = tmp_path / "ring.txt"
+    path.write_text("# x_mm y_mm\n\n" + "".join(f"{x:.9f}{sep}{y:.9f}\n" for x, y in xy))
+    r = Chainring.from_file(path)
+    assert r.ratio == pytest.approx(1.29, rel=1e-8)
+    assert r.orientation_deg == pytest.approx(91.8, abs=1e-5)

@@ -90,5 +90,38 @@ def test_export_writes_a_drawing(tmp_path, capsys, ext):
 
 
 def test_export_rejects_other_extensions(tmp_path, capsys):
-    assert main(["export", str(tmp_path / "ring.png"), "--paper", "90"]) == 2
-    assert ".svg or .dxf" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as ei:  # a usage error, as argparse's: status 2
+        main(["export", str(tmp_path / "ring.png"), "--paper", "90"])
+    assert ei.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("chainopt: error: FILE needs a .svg, .dxf or .csv file name")
+    assert "ring.png" in err and not (tmp_path / "ring.png").exists()
+
+
+def test_compare_reads_a_comma_separated_ring_written_by_export(tmp_path, capsys):
+    """README: `chainopt compare --rings circular-42 rn08-90 my_ring.csv`.  A ring's pitch curve
+    written by `chainopt export my_ring.csv` (comma-separated x, y in mm) is read back with the
+    delimiter detected (cmd_compare used to read whitespace only)."""
+    csv = tmp_path / "my_ring.csv"
+    assert main(["export", str(csv), "--ratio", "1.35", "--orientation", "84.9", "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["format"] == "csv" and "," in csv.read_text().splitlines()[-1]
+    out = tmp_path / "cmp"
+    assert main(["compare", "--rings", "circular-42", "rn08-90", str(csv), "--budget", "2",
+                 "--out", str(out), "--json"]) == 0
+    rows = {r["key"]: r for r in json.loads(capsys.readouterr().out)["ranking"]}
+    assert set(rows) == {"circular-42", "rn08-90", str(csv)}
+    assert rows[str(csv)]["ratio"] == pytest.approx(1.35, rel=1e-7)
+    assert rows[str(csv)]["orientation_deg"] == pytest.approx(84.9, abs=1e-4)
+    # whitespace-separated files still read
+    ws = tmp_path / "ring.txt"
+    ws.write_text(csv.read_text().replace(",", " "))
+    assert main(["compare", "--rings", str(ws), "--budget", "2", "--out", str(out),
+                 "--json"]) == 0
+    rows = {r["key"]: r for r in json.loads(capsys.readouterr().out)["ranking"]}
+    assert rows[str(ws)]["ratio"] == pytest.approx(1.35, rel=1e-7)
+    # a name that is neither a file nor a library key: a usage error naming it
+    assert main(["compare", "--rings", str(tmp_path / "missing.csv"), "--budget", "2",
+                 "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "missing.csv" in err and "neither a file nor a ring of the library" in err

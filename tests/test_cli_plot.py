@@ -48,8 +48,10 @@ def test_cli_reports_bad_input_without_a_traceback(capsys):
     assert "ratio must be >= 1.0, got 0.8" in capsys.readouterr().err
     assert main(["ring", "--superellipse", "1", "1", "3", "1", "0"]) == 2
     assert "n1 = 3.0" in capsys.readouterr().err
-    with pytest.raises(SystemExit):
-        main(["ring", "--ratio", "1.2"])  # needs --orientation
+    with pytest.raises(SystemExit) as ei:
+        main(["ring", "--ratio", "1.2"])  # needs --orientation: a usage error, status 2
+    assert ei.value.code == 2
+    assert capsys.readouterr().err == "chainopt: error: --ratio needs --orientation (deg)\n"
 
 
 def test_plot_helpers_return_their_axes():

@@ -182,3 +182,46 @@ def test_command_line_library_ring_and_export(tmp_path, capsys):
     assert "no ring 'nope'" in capsys.readouterr().err
     assert main(["ring", "--library", "biopace", "--mode", "paper"]) == 2
     assert "defined only for superellipse rings" in capsys.readouterr().err
+
+
+def test_tooth_limit_is_checked_before_any_drawing_work(tmp_path):
+    """The probe's export_svg(Chainring.circular(10**5)) ran for minutes: drawings have at most
+    EXPORT_TEETH_MAX teeth (the largest chainrings made have about 130), refused at once with the
+    number and the limit, for both formats and however the teeth arise."""
+    import time
+
+    assert 130 < export.EXPORT_TEETH_MAX <= 300
+    big = Chainring.circular(10**5)
+    for fn, name in ((export.export_svg, "x.svg"), (export.export_dxf, "x.dxf")):
+        t0 = time.perf_counter()
+        with pytest.raises(ValueError, match=rf"100000 teeth.*EXPORT_TEETH_MAX = "
+                                             rf"{export.EXPORT_TEETH_MAX}"):
+            fn(big, tmp_path / name)
+        assert time.perf_counter() - t0 < 2.0
+        assert not (tmp_path / name).exists()
+    with pytest.raises(ValueError, match="EXPORT_TEETH_MAX"):
+        export.tooth_layout(Chainring.circular(export.EXPORT_TEETH_MAX + 1))
+    # a ring kept at its size (normalize=False) whose perimeter is 1000 pitches
+    huge = Chainring.from_support([1000 * 0.0127 / (2 * math.pi)], normalize=False)
+    with pytest.raises(ValueError, match="1000 teeth"):
+        export.tooth_layout(huge)
+    assert export.check_teeth(export.EXPORT_TEETH_MAX) == export.EXPORT_TEETH_MAX
+    info = export.export_svg(Chainring.circular(130), tmp_path / "big.svg")  # a real big ring
+    assert info["teeth"] == 130
+
+
+def test_csv_pitch_curve_reads_back(tmp_path):
+    ring = paper_optimum(90)
+    path = tmp_path / "rn90.csv"
+    info = export.export_csv(ring, path)
+    assert info["format"] == "csv" and info["points"] == 720
+    lines = path.read_text().splitlines()
+    assert lines[0].startswith("# ") and "# x_mm,y_mm" in lines
+    data = [ln for ln in lines if not ln.startswith("#")]
+    assert len(data) == 720 and all(ln.count(",") == 1 for ln in data)
+    back = Chainring.from_file(path)            # comma detected
+    assert back.ratio == pytest.approx(ring.ratio, rel=1e-8)
+    assert back.orientation_deg == pytest.approx(ring.orientation_deg, abs=1e-5)
+    assert back.perimeter == pytest.approx(ring.perimeter, rel=1e-12)
+    with pytest.raises(TypeError, match="ring must be a chainopt.Chainring"):
+        export.export_csv("ring", path)

@@ -71,6 +71,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -176,6 +177,17 @@ def _periodic_spline(x: np.ndarray, y: np.ndarray, xe: np.ndarray) -> np.ndarray
             + (y0 / hi - m0 * hi / 6) * (hi - t) + (y1 / hi - m1 * hi / 6) * t)
 
 
+def _sniff_delimiter(path, skiprows: int = 0):
+    """"," if the first data line of a text file (after ``skiprows`` lines, ignoring blank
+    lines and ``#`` comments) contains a comma, else None (whitespace), for np.loadtxt."""
+    with open(path, encoding="utf-8", errors="replace") as fh:
+        for i, line in enumerate(fh):
+            data = line.split("#", 1)[0].strip()
+            if i >= skiprows and data:
+                return "," if "," in data else None
+    return None
+
+
 def _convex_hull(p: np.ndarray) -> np.ndarray:
     """Counterclockwise convex hull of points (n, 2) (Andrew's monotone chain)."""
     pts = np.unique(p, axis=0)
@@ -212,6 +224,41 @@ def _polygon_support(v: np.ndarray, psi: np.ndarray) -> np.ndarray:
     return vert[:, 0] * np.cos(psi) + vert[:, 1] * np.sin(psi)
 #: Largest aspect a/b (or b/a) of the scale factors accepted.
 ASPECT_MAX = 100.0
+#: Largest |angle| [deg] accepted by every angle argument in degrees (orientation_deg, phi_deg,
+#: direction_deg, crank_arm_deg, run_angle_deg, crank_angle_deg).  Such arguments are periodic:
+#: they are reduced modulo 360 deg exactly (math.fmod), so 91.8 + 360 k gives the ring of 91.8
+#: to the rounding of the argument itself.  Beyond 1e9 deg (2.8 million turns) neighbouring
+#: floats are more than 1.2e-7 deg apart, and at 1e20 deg 16384 deg apart: such a number no
+#: longer names a direction, and it is rejected rather than silently turned into some angle.
+ANGLE_MAX_DEG = 1e9
+#: The same bound for the rotation ``phi`` [rad] given directly (Chainring(..., phi=...)): a
+#: multiple of 2 pi cannot be removed exactly in radians, so phi is kept as given but bounded
+#: (float spacing <= 3.7e-9 rad there).
+ANGLE_MAX_RAD = math.radians(ANGLE_MAX_DEG)
+
+
+def _angle_deg(name: str, value) -> float:
+    """A periodic angle argument [deg]: a finite real with |value| <= ANGLE_MAX_DEG, reduced
+    exactly modulo 360 (math.fmod: the result has the sign of ``value`` and |result| < 360)."""
+    v = V.real(name, value)
+    if abs(v) > ANGLE_MAX_DEG:
+        raise ValueError(
+            f"{name} = {value!r} deg is too large to name a direction: floats that large are "
+            f"{math.ulp(v):g} deg apart; give an angle within +-{ANGLE_MAX_DEG:g} deg (reduce it "
+            f"modulo 360 first)")
+    return math.fmod(v, 360.0)
+
+
+def _angle_rad(name: str, value) -> float:
+    """A rotation argument [rad]: a finite real with |value| <= ANGLE_MAX_RAD (kept as given)."""
+    v = V.real(name, value)
+    if abs(v) > ANGLE_MAX_RAD:
+        raise ValueError(
+            f"{name} = {value!r} rad is too large to name a direction: floats that large are "
+            f"{math.ulp(v):g} rad apart; give a rotation within +-{ANGLE_MAX_RAD:.6g} rad "
+            f"(reduce it modulo 2 pi first, or use the constructors taking degrees, which "
+            f"reduce exactly)")
+    return v
 
 
 def concavity(n1: float, n2: float) -> float:
@@ -307,7 +354,7 @@ class Chainring:
                     f"cannot follow a concave ring")
             if n < EXPONENT_MIN:
                 raise ValueError(f"{nm} = {n!r} must be >= {EXPONENT_MIN}")
-        phi = V.real("phi", self.phi)
+        phi = _angle_rad("phi", self.phi)
         if not 1.0 / ASPECT_MAX <= a / b <= ASPECT_MAX:
             raise ValueError(f"a/b = {a / b!r} (a = {self.a!r}, b = {self.b!r}) must be in "
                              f"[{1 / ASPECT_MAX:g}, {ASPECT_MAX:g}]")
@@ -342,7 +389,7 @@ class Chainring:
         if not c[0] > 0:
             raise ValueError(f"support coefficient a_0 (the perimeter / 2 pi) must be > 0, got "
                              f"{float(c[0])!r}")
-        phi = V.real("phi", self.phi)
+        phi = _angle_rad("phi", self.phi)
         teeth = V.integer("teeth", self.teeth, lo=10)
         pitch = V.real("pitch", self.pitch, lo=0, lo_open=True)
         self._check_text_flags()
@@ -368,9 +415,10 @@ class Chainring:
                 pitch: float = CHAIN_PITCH, name: str = "") -> "Chainring":
         """An ellipse with major/minor axis ratio ``ratio`` (>= 1) whose major axis lies
         ``orientation_deg`` counterclockwise from the crank arm (= the crank angle at which the
-        crank is slowest)."""
+        crank is slowest).  Angles are periodic: ``orientation_deg`` is reduced exactly modulo
+        360 (|orientation_deg| <= :data:`ANGLE_MAX_DEG`), as every angle in degrees is."""
         ratio = V.real("ratio", ratio, lo=1.0, hi=ASPECT_MAX)
-        orientation_deg = V.real("orientation_deg", orientation_deg)
+        orientation_deg = _angle_deg("orientation_deg", orientation_deg)
         return cls(ratio, 1.0, 1.0, 1.0, math.radians(orientation_deg), teeth, pitch,
                    name=name or f"ellipse {ratio:g} @ {orientation_deg:g} deg")
 
@@ -381,7 +429,7 @@ class Chainring:
         """The shape of eq. (2) with scale factors ``a``, ``b`` (any positive unit: only a/b
         survives normalization), exponents ``n1``, ``n2`` in (0, 2] and rotation ``phi_deg``
         counterclockwise from the crank arm."""
-        phi_deg = V.real("phi_deg", phi_deg)
+        phi_deg = _angle_deg("phi_deg", phi_deg)
         return cls(a, b, n1, n2, math.radians(phi_deg), teeth, pitch, name=name)
 
     @classmethod
@@ -401,7 +449,7 @@ class Chainring:
         pitch = V.real("pitch", pitch, lo=0, lo_open=True)
         radius = teeth * pitch / (2.0 * math.pi)
         offset = V.real("offset", offset, lo=0.0, hi=radius, hi_open=True)
-        direction_deg = V.real("direction_deg", direction_deg)
+        direction_deg = _angle_deg("direction_deg", direction_deg)
         return cls(radius, radius, phi=math.radians(direction_deg), teeth=teeth, pitch=pitch,
                    name=name or f"eccentric circle {teeth}T, offset {offset * 1e3:g} mm @ "
                                 f"{direction_deg:g} deg",
@@ -429,7 +477,7 @@ class Chainring:
         flat[0] = ca[0]
         flat[1:2 * (len(ca) - 1):2] = ca[1:]
         flat[2:2 * len(sa) + 1:2] = sa
-        phi = math.radians(V.real("phi_deg", phi_deg))
+        phi = math.radians(_angle_deg("phi_deg", phi_deg))
         teeth = V.integer("teeth", teeth, lo=10)
         return cls(float(ca[0]), float(ca[0]), phi=phi, teeth=teeth, pitch=pitch,
                    name=name, support=tuple(flat), note=note, normalize=normalize)
@@ -467,7 +515,7 @@ class Chainring:
         cen = V.real_array("center", center).ravel()
         if cen.shape != (2,):
             raise ValueError(f"center must be (x, y), got {center!r}")
-        rot = math.radians(V.real("crank_arm_deg", crank_arm_deg))
+        rot = math.radians(_angle_deg("crank_arm_deg", crank_arm_deg))
         harmonics = V.integer("harmonics", harmonics, lo=1, hi=HARMONICS_MAX)
         if polar:
             ang = np.radians(pts[:, 0]) if degrees else pts[:, 0]
@@ -544,7 +592,11 @@ class Chainring:
                   skiprows: int = 0, **kw) -> "Chainring":
         """A user ring from a text file of two columns, (x, y) or with ``polar=True``
         (angle [deg], radius), in ``unit`` ("mm" by default here, as CAD exports are); ``#``
-        starts a comment.  Other keywords as :meth:`from_points`."""
+        starts a comment.  ``delimiter`` None (default) detects it: a comma if the first data
+        line has one (CSV, e.g. what ``chainopt export ring.csv`` writes), else whitespace
+        (an open file is not sniffed: whitespace).  Other keywords as :meth:`from_points`."""
+        if delimiter is None and isinstance(path, (str, os.PathLike)):
+            delimiter = _sniff_delimiter(path, skiprows)
         data = np.loadtxt(path, delimiter=delimiter, skiprows=skiprows, comments="#", ndmin=2)
         if data.shape[1] < 2:
             raise ValueError(f"{path}: need two columns, got shape {data.shape}")
@@ -644,7 +696,7 @@ class Chainring:
         """Descriptors in SI units: perimeter [m], widths Dmax/Dmin [m] and ratio, extreme
         effective radii [m] and the crank angles [rad] where they occur, mean radius [m]."""
         mode = self.check_mode(mode)
-        run = math.radians(V.real("run_angle_deg", run_angle_deg))
+        run = math.radians(_angle_deg("run_angle_deg", run_angle_deg))
         return _core.ring_describe(self.params, mode=mode, run_angle=run)
 
     @property
@@ -723,7 +775,7 @@ class Chainring:
         """Effective radius [m] at crank angle(s) ``theta`` [rad] (see the module docstring for
         the modes); with ``derivative=True`` also dr/dtheta [m/rad]."""
         mode = self.check_mode(mode)
-        run = math.radians(V.real("run_angle_deg", run_angle_deg))
+        run = math.radians(_angle_deg("run_angle_deg", run_angle_deg))
         th = V.real_array("theta", theta)
         r, dr = _core.ring_radius(self.params, th.ravel(), mode=mode, run_angle=run)
         r, dr = r.reshape(th.shape), dr.reshape(th.shape)
@@ -744,7 +796,7 @@ class Chainring:
         """Pitch curve (n, 2) [m] in the drive-side view (x forward, y up) with the right crank
         at ``crank_angle_deg``."""
         p = self.outline(n)
-        ang = math.radians(90.0 - V.real("crank_angle_deg", crank_angle_deg))
+        ang = math.radians(90.0 - _angle_deg("crank_angle_deg", crank_angle_deg))
         c, s = math.cos(ang), math.sin(ang)
         return p @ np.array([[c, s], [-s, c]])
 
@@ -761,7 +813,7 @@ class Chainring:
         n = V.integer("n", n, lo=2)
         mode = self.check_mode(mode)
         nodes = V.integer("nodes", nodes, lo=16, hi=8192)
-        run = math.radians(V.real("run_angle_deg", run_angle_deg))
+        run = math.radians(_angle_deg("run_angle_deg", run_angle_deg))
         theta = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
         kw = dict(mode=mode, run_angle=run, nodes=nodes, theta0=0.0)
         t = _core.crank_time(self.params, cadence_rpm, theta, **kw)
@@ -779,7 +831,7 @@ class Chainring:
         cadence_rpm = V.real("cadence_rpm", cadence_rpm, lo=0, lo_open=True)
         mode = self.check_mode(mode)
         nodes = V.integer("nodes", nodes, lo=16, hi=8192)
-        run = math.radians(V.real("run_angle_deg", run_angle_deg))
+        run = math.radians(_angle_deg("run_angle_deg", run_angle_deg))
         th0 = math.radians(V.real("theta0_deg", theta0_deg))
         tt = V.real_array("t", t)
         th, w, al = _core.crank_motion(self.params, cadence_rpm, tt.ravel(), mode=mode,
@@ -793,7 +845,7 @@ class Chainring:
         cadence_rpm = V.real("cadence_rpm", cadence_rpm, lo=0, lo_open=True)
         mode = self.check_mode(mode)
         nodes = V.integer("nodes", nodes, lo=16, hi=8192)
-        run = math.radians(V.real("run_angle_deg", run_angle_deg))
+        run = math.radians(_angle_deg("run_angle_deg", run_angle_deg))
         th = V.real_array("theta", theta)
         t = _core.crank_time(self.params, cadence_rpm, th.ravel(), mode=mode, run_angle=run,
                              nodes=nodes, theta0=0.0)

@@ -1,4 +1,21 @@
-"""Command-line interface: ``chainopt COMMAND ...`` (also ``python -m chainopt``)."""
+"""Command-line interface: ``chainopt COMMAND ...`` (also ``python -m chainopt``).
+
+Errors never show a traceback; each kind has its exit status and a one-line message
+``chainopt: error: ...`` on stderr:
+
+- 2, usage errors: what argparse rejects, a wrong combination of options (--ratio without
+  --orientation, --resume without --checkpoint, a drawing name without .svg/.dxf/.csv; these
+  raise ``SystemExit(2)`` from :func:`main`, as argparse's own errors do), a bad argument value
+  (ValueError, TypeError) and an input file (--rider, --from-result, --start, a --rings file)
+  that is missing or cannot be read;
+- 1, runtime errors: every :class:`chainopt.errors.ChainoptError` (IntegrationError,
+  ModelError, AccuracyError, OptimizationError, CheckpointError) and an output that cannot be
+  written.  Output files and folders (--out, --export, --checkpoint, export's FILE) are checked
+  before any computation starts;
+- 130, interrupted (Ctrl-C).
+
+Any other exception is a bug in chainopt and keeps its traceback.
+"""
 
 from __future__ import annotations
 
@@ -7,13 +24,40 @@ import json
 import math
 import os
 import sys
+import tempfile
 import textwrap
 
 from . import __version__
 from .chainring import Chainring, paper_optimum
+from .errors import ChainoptError
+from .export import EXPORT_TEETH_MAX
 from .study import QUICK_BUDGET
 
 DEFAULT_OUT = "chainopt_output"
+#: Exit statuses: success, runtime error, usage error, interrupted.
+EXIT_OK, EXIT_RUNTIME, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+#: File name endings the drawing options take (export's FILE, ring --export).
+DRAWING_EXTENSIONS = (".svg", ".dxf", ".csv")
+
+
+class UsageError(SystemExit):
+    """A wrong combination of options found after parsing: exit status 2, as argparse's own
+    errors (which raise ``SystemExit(2)``); ``str()`` is the message."""
+
+    def __init__(self, message: str):
+        super().__init__(EXIT_USAGE)
+        self.message = message
+
+    def __str__(self) -> str:
+        return self.message
+
+
+class _InputError(Exception):
+    """An input file that is missing or cannot be read (a usage error, exit status 2)."""
+
+
+class _OutputError(Exception):
+    """An output file or folder that cannot be written (a runtime error, exit status 1)."""
 
 
 def _use_agg():
@@ -35,7 +79,7 @@ def _ring_from_args(args) -> Chainring:
         return Chainring.superellipse(a, b, n1, n2, phi, teeth=args.teeth)
     if args.ratio is not None:
         if args.orientation is None:
-            raise SystemExit("chainopt: --ratio needs --orientation (deg)")
+            raise UsageError("--ratio needs --orientation (deg)")
         return Chainring.ellipse(args.ratio, args.orientation, teeth=args.teeth)
     return Chainring.circular(args.teeth)
 
@@ -55,24 +99,50 @@ def _ring_json(ring: Chainring, cadence: float, mode: str) -> dict:
     }
 
 
+def _drawing_ext(path: str, what: str) -> str:
+    """The lower-case extension of a drawing's file name, or a UsageError."""
+    ext = os.path.splitext(path)[1].lower()
+    if ext not in DRAWING_EXTENSIONS:
+        raise UsageError(f"{what} needs a .svg, .dxf or .csv file name (a drawing, or the "
+                         f"pitch curve as comma-separated x, y in mm), got {path!r}")
+    return ext
+
+
+def _export_ring(ring: Chainring, path: str, ext: str) -> dict:
+    """Write a drawing (.svg, .dxf) or the pitch curve (.csv) of ``ring``; make its folder."""
+    from . import export
+
+    d = os.path.dirname(path)
+    if d:
+        os.makedirs(d, exist_ok=True)
+    fn = {".svg": export.export_svg, ".dxf": export.export_dxf, ".csv": export.export_csv}[ext]
+    return fn(ring, path)
+
+
+def _check_drawing_teeth(ring: Chainring, ext: str) -> None:
+    """The drawing's tooth limit, checked before anything is printed or computed."""
+    if ext in (".svg", ".dxf"):
+        from .export import check_teeth
+
+        check_teeth(ring.perimeter / ring.pitch)
+
+
 def cmd_ring(args) -> int:
     """Describe (and plot) one ring."""
     ring = _ring_from_args(args)
     ring.check_mode(args.mode)
+    ext = _drawing_ext(args.export, "--export") if args.export else None
+    if ext:
+        _check_drawing_teeth(ring, ext)
     if args.json:
         print(json.dumps(_ring_json(ring, args.cadence, args.mode), indent=1))
     else:
         print(ring.summary(args.cadence))
     if args.export:
-        from . import export
-
-        ext = os.path.splitext(args.export)[1].lower()
-        if ext not in (".svg", ".dxf"):
-            raise SystemExit(f"chainopt: --export needs a .svg or .dxf file name, got "
-                             f"{args.export!r}")
-        info = (export.export_svg if ext == ".svg" else export.export_dxf)(ring, args.export)
+        info = _export_ring(ring, args.export, ext)
         if not args.json:
-            print(f"drawing: {args.export} ({info['teeth']} teeth, perimeter "
+            what = "pitch curve" if ext == ".csv" else "drawing"
+            print(f"{what}: {args.export} ({info['teeth']} teeth, perimeter "
                   f"{info['perimeter_mm']:.3f} mm)")
     if args.plot:
         _use_agg()
@@ -169,16 +239,15 @@ def _rider_from_args(args):
     path = getattr(args, "rider", None)
     if not path:
         return Rider.default()
-    if not os.path.exists(path):
-        raise ValueError(f"--rider {path!r}: no such file (an OpenSim .osim model of the "
-                         "gait2392 family)")
+    _check_input("--rider", path)
     return Rider.from_osim(path)
 
 
-def _design_from_result(path: str, arm: str):
+def _design_from_result(path: str, arm: str, option: str = "--from-result"):
     """(excitation, ring) of one arm of an optimization's result.json."""
     from .design import DesignSpace
 
+    _check_input(option, path)
     with open(path) as fh:
         d = json.load(fh)
     if arm not in d or "x" not in d.get(arm, {}):
@@ -284,17 +353,20 @@ def cmd_compare(args) -> int:
     ring_list = []
     for k in keys:
         if os.path.exists(k):
-            from .chainring import Chainring as _C
-
-            ring_list.append((k, _C.from_file(k)))
+            # (x, y) mm of the pitch curve, comma- or whitespace-separated (detected)
+            ring_list.append((k, Chainring.from_file(k)))
         else:
-            ring_list.append((k, rings.get(k)))
+            try:
+                ring_list.append((k, rings.get(k)))
+            except KeyError:
+                raise ValueError(f"--rings {k!r}: neither a file nor a ring of the library "
+                                 f"(keys: {', '.join(rings.library())})") from None
     if "circular-42" not in keys:
         ring_list.insert(0, ("circular-42", rings.get("circular-42")))
     budget = args.budget or (60 if args.quick else 600)
     start = None
     if args.start:
-        start, _ = _design_from_result(args.start, args.arm)
+        start, _ = _design_from_result(args.start, args.arm, "--start")
     rows = compare_rings(rider, ring_list, args.cadence, budget=budget, seed=args.seed,
                          method=args.method, threads=args.threads, start=start,
                          ring_method=args.ring_method)
@@ -343,17 +415,11 @@ def cmd_compare(args) -> int:
 
 
 def cmd_export(args) -> int:
-    """A manufacturable drawing of a ring (SVG or DXF, mm)."""
-    from . import export
-
+    """A manufacturable drawing of a ring (SVG or DXF, mm), or its pitch curve (CSV)."""
+    ext = _drawing_ext(args.file, "FILE")
     _, ring = _design_from_args(args)
-    ext = os.path.splitext(args.file)[1].lower()
-    if ext not in (".svg", ".dxf"):
-        raise ValueError(f"FILE must end in .svg or .dxf, got {args.file!r}")
-    d = os.path.dirname(args.file)
-    if d:
-        os.makedirs(d, exist_ok=True)
-    info = (export.export_svg if ext == ".svg" else export.export_dxf)(ring, args.file)
+    _check_drawing_teeth(ring, ext)
+    info = _export_ring(ring, args.file, ext)
     if args.json:
         print(json.dumps(info, indent=1, default=float))
     else:
@@ -366,21 +432,14 @@ def cmd_export(args) -> int:
 
 def cmd_optimize(args) -> int:
     """Circular optimum and free-ring optimum at one cadence."""
-    from ._checkpoint import CheckpointError
     from .study import optimal_ring
 
     budget = args.budget if args.budget else (QUICK_BUDGET if args.quick else 2000)
-    if args.resume and not args.checkpoint:
-        raise SystemExit("chainopt optimize: --resume needs --checkpoint PATH")
     ck = {"checkpoint": args.checkpoint, "resume": args.resume} if args.checkpoint else {}
-    try:
-        st = optimal_ring(rider=_rider_from_args(args), cadence_rpm=args.cadence,
-                          method=args.method,
-                          max_evals=budget, seed=args.seed, out=args.out, threads=args.threads,
-                          **ck)
-    except CheckpointError as exc:
-        print(f"chainopt: error: {exc}", file=sys.stderr)
-        return 2
+    st = optimal_ring(rider=_rider_from_args(args), cadence_rpm=args.cadence,
+                      method=args.method,
+                      max_evals=budget, seed=args.seed, out=args.out, threads=args.threads,
+                      **ck)
     d = st.as_dict()
     if args.json:
         print(json.dumps(d, indent=1))
@@ -420,6 +479,114 @@ def cmd_reproduce(args) -> int:
         print(f"report: {args.out}/ (results.json, table1.csv, summary.md; Figs. 3-7, knee "
               f"loads and joint ranges as PNG); {res['wall_time_s']:.0f} s")
     return 0
+
+
+# ---------------------------------------------------------------------------------------------
+# Checks before any computation: options, input files, outputs
+# ---------------------------------------------------------------------------------------------
+def _check_input(option: str, path: str) -> None:
+    """An input file must exist and be readable (else _InputError, a usage error)."""
+    try:
+        with open(path, "rb"):
+            pass
+    except OSError as exc:
+        hint = (" (an OpenSim .osim model of the gait2392 family)" if option == "--rider"
+                else "")
+        raise _InputError(f"{option} {path!r}: cannot be read: "
+                          f"{exc.strerror or exc}{hint}") from None
+
+
+def _check_folder(option: str, path: str, shown: str | None = None) -> None:
+    """An output folder must be a folder we can write in, or be creatable: its nearest existing
+    ancestor a folder we can write in.  Probed by creating and removing a temporary file; the
+    folder itself is not created here (else _OutputError, a runtime error).  ``shown``: the
+    path the message names (an output file in that folder)."""
+    shown = path if shown is None else shown
+    if os.path.exists(path) and not os.path.isdir(path):
+        what = "it is" if shown == path else f"{path!r} is"
+        raise _OutputError(f"{option} {shown!r}: cannot be written: {what} a file, not a "
+                           f"folder")
+    base = path
+    while base and not os.path.exists(base):  # up to the nearest existing ancestor
+        base = os.path.dirname(base.rstrip(os.sep))
+    base = base or os.curdir
+    if not os.path.isdir(base):
+        raise _OutputError(f"{option} {shown!r}: cannot be created: {base!r} is a file, not a "
+                           f"folder")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".chainopt-write-check-", dir=base)
+        os.close(fd)
+        os.unlink(tmp)
+    except OSError as exc:
+        raise _OutputError(f"{option} {shown!r}: cannot be written in {base!r}: "
+                           f"{exc.strerror or exc}") from None
+
+
+def _check_file(option: str, path: str, *, replaced: bool = False) -> None:
+    """An output file must not be a folder, must be writable if it exists (unless it is
+    ``replaced`` by a rename, as a checkpoint is), and its folder must be writable or creatable
+    (else _OutputError)."""
+    if os.path.isdir(path):
+        raise _OutputError(f"{option} {path!r}: cannot be written: it is a folder")
+    if os.path.exists(path) and not replaced and not os.access(path, os.W_OK):
+        raise _OutputError(f"{option} {path!r}: cannot be written: the file is read-only")
+    _check_folder(option, os.path.dirname(path) or os.curdir, shown=path)
+
+
+def _check_options(args) -> None:
+    """Combinations of options argparse cannot check (UsageError)."""
+    if getattr(args, "ratio", None) is not None and getattr(args, "orientation", None) is None:
+        raise UsageError("--ratio needs --orientation (deg)")
+    if args.command == "ring" and args.export:
+        _drawing_ext(args.export, "--export")
+    if args.command == "export":
+        _drawing_ext(args.file, "FILE")
+    if args.command == "optimize" and args.resume and not args.checkpoint:
+        raise UsageError("--resume needs --checkpoint PATH")
+
+
+def _check_inputs(args) -> None:
+    """Every input file named by an option must be readable (_InputError)."""
+    for attr, option in (("rider", "--rider"), ("from_result", "--from-result"),
+                         ("start", "--start")):
+        path = getattr(args, attr, None)
+        if path:
+            _check_input(option, path)
+    for k in getattr(args, "rings", None) or ():
+        if os.path.exists(k):
+            _check_input("--rings", k)
+
+
+def _check_outputs(args) -> None:
+    """Every output the command will write must be writable (_OutputError), checked before
+    the computation so that a bad path fails at once, not after an optimization."""
+    cmd = args.command
+    if cmd in ("demo", "compare", "optimize", "reproduce") or (
+            cmd == "ring" and args.plot) or (
+            cmd == "simulate" and (not args.no_plot or args.csv)):
+        _check_folder("--out", args.out)
+    if cmd == "ring" and args.export:
+        _check_file("--export", args.export)
+    if cmd == "export":
+        _check_file("FILE", args.file)
+    if cmd == "optimize" and args.checkpoint:
+        _check_file("--checkpoint", args.checkpoint, replaced=True)
+
+
+def _one_line(exc) -> str:
+    """An exception's message on one line (KeyError: its text, without the quotes repr adds;
+    OSError: the file and the reason)."""
+    if isinstance(exc, KeyError) and exc.args:
+        msg = str(exc.args[0])
+    elif isinstance(exc, OSError) and exc.filename is not None:
+        msg = f"{exc.filename!r}: {exc.strerror or exc}"
+    else:
+        msg = str(exc) or type(exc).__name__
+    return " ".join(msg.split())
+
+
+def _error(exc) -> None:
+    print(f"chainopt: error: {_one_line(exc)}", file=sys.stderr)
 
 
 def _ring_options(p) -> None:
@@ -472,7 +639,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", default=DEFAULT_OUT, help="output folder (default: %(default)s)")
     r.add_argument("--json", action="store_true", help="machine-readable output")
     r.add_argument("--export", metavar="FILE",
-                   help="write a manufacturable drawing (.svg or .dxf, mm) of the ring")
+                   help="write a manufacturable drawing (.svg or .dxf, mm) of the ring, or its "
+                        "pitch curve (.csv, x, y in mm)")
     r.set_defaults(func=cmd_ring)
 
     sm = sub.add_parser(
@@ -541,15 +709,21 @@ def build_parser() -> argparse.ArgumentParser:
     cp.set_defaults(func=cmd_compare)
 
     ex = sub.add_parser(
-        "export", help="a manufacturable drawing of a ring (SVG or DXF)",
+        "export",
+        help="a manufacturable drawing of a ring (SVG or DXF), or its pitch curve (CSV)",
         description="The ring's pitch curve with the tooth seats one chain pitch apart along "
                     "it, the bolt-circle centre and the crank-arm direction marked, and the "
-                    "numbers a maker needs (perimeter, ratio, orientation, r_min, r_max), in mm.",
+                    "numbers a maker needs (perimeter, ratio, orientation, r_min, r_max), in mm "
+                    f"(at most {EXPORT_TEETH_MAX} teeth). A .csv FILE gets the pitch curve "
+                    "alone, comma-separated x, y in mm, the file `chainopt compare --rings "
+                    "FILE` and Chainring.from_file read.",
         epilog="examples:\n  chainopt export q3.dxf --library q-ring-ocp3\n"
                "  chainopt export rn90.svg --paper 90\n"
+               "  chainopt export rn90.csv --paper 90   (then: chainopt compare --rings "
+               "rn90.csv)\n"
                "  chainopt export mine.dxf --from-result chainopt_output/optimize/result.json",
         formatter_class=argparse.RawDescriptionHelpFormatter)
-    ex.add_argument("file", metavar="FILE", help="output file, .svg or .dxf")
+    ex.add_argument("file", metavar="FILE", help="output file, .svg, .dxf or .csv")
     _ring_options(ex)
     ex.add_argument("--from-result", metavar="RESULT_JSON",
                     help="the optimal ring of a `chainopt optimize` result.json")
@@ -624,21 +798,41 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    """Entry point of ``chainopt`` / ``python -m chainopt``; returns the exit code."""
+    """Entry point of ``chainopt`` / ``python -m chainopt``; returns the exit status (see the
+    module docstring): 0, 1 for a runtime error, 2 for a usage error, 130 when interrupted.
+    Usage errors of the options themselves raise ``SystemExit(2)`` (argparse's, and
+    :class:`UsageError` for the combinations it cannot check) after printing the message."""
     parser = build_parser()
-    args = parser.parse_args(argv)
-    if not getattr(args, "command", None):
-        parser.print_help()
-        return 2
     try:
+        args = parser.parse_args(argv)
+        if not getattr(args, "command", None):
+            parser.print_help()
+            return EXIT_USAGE
+        _check_options(args)
+        _check_inputs(args)
+        _check_outputs(args)
         return args.func(args)
-    except (ValueError, TypeError, KeyError) as exc:
-        msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
-        print(f"chainopt: error: {msg}", file=sys.stderr)
-        return 2
+    except UsageError as exc:
+        print(f"chainopt: error: {exc.message}", file=sys.stderr)
+        raise
     except KeyboardInterrupt:
         print("chainopt: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
+    except _InputError as exc:
+        _error(exc)
+        return EXIT_USAGE
+    except _OutputError as exc:
+        _error(exc)
+        return EXIT_RUNTIME
+    except ChainoptError as exc:  # before ValueError: a ModelError is also a ValueError
+        _error(exc)
+        return EXIT_RUNTIME
+    except (ValueError, TypeError, KeyError) as exc:
+        _error(exc)
+        return EXIT_USAGE
+    except OSError as exc:  # a file written during the run (disk full, removed folder, ...)
+        _error(exc)
+        return EXIT_RUNTIME
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -28,6 +28,14 @@ Tooth spacing ``pitch_line``:
 A ring whose perimeter is not a whole number of pitches cannot mesh with the chain all the way
 round.  ``fit="scale"`` (default) scales it to the nearest whole number of teeth (at least 10) and
 reports the factor (``"scale"`` in the result); ``fit="error"`` raises instead.
+
+Drawings have at most :data:`EXPORT_TEETH_MAX` teeth (200): the largest chainrings made have
+about 130 (most road and track rings 34-64), and the drawing's work grows with the teeth (a
+200-tooth DXF takes seconds, the chord spacing tens of seconds), so a larger count is taken for
+a mistake and rejected with a ValueError before any drawing work.
+
+``export_csv`` writes the pitch curve alone as comma-separated (x, y) points in mm, the format
+:meth:`chainopt.Chainring.from_file` reads back (``chainopt compare --rings ring.csv``).
 """
 
 from __future__ import annotations
@@ -47,6 +55,9 @@ from .chainring import Chainring
 ROLLER_DIAMETER_MM = 7.75
 #: Samples of the arc-length table (a power of two).
 _NTABLE = 1 << 16
+#: Most teeth a drawing may have (see the module docstring): the largest chainrings made have
+#: about 130.
+EXPORT_TEETH_MAX = 200
 
 
 # ---------------------------------------------------------------------------------------------
@@ -161,10 +172,21 @@ def _polar_start(ring: Chainring, table: _ArcTable, angle_deg: float) -> float:
 # ---------------------------------------------------------------------------------------------
 # Layout
 # ---------------------------------------------------------------------------------------------
+def check_teeth(teeth) -> int:
+    """``teeth`` (rounded to a whole number) if a drawing may have that many
+    (<= :data:`EXPORT_TEETH_MAX`), else ValueError naming the number and the limit."""
+    n = float(teeth)
+    if not n <= EXPORT_TEETH_MAX + 0.5:
+        raise ValueError(f"the ring has {n:.6g} teeth; drawings are limited to EXPORT_TEETH_MAX = "
+                         f"{EXPORT_TEETH_MAX} teeth (the largest chainrings made have about 130)")
+    return max(10, int(round(n)))
+
+
 def _fitted_ring(ring: Chainring, fit: str) -> tuple:
     """(ring with a whole number of teeth, scale factor, teeth)."""
     perim = ring.perimeter
     n_exact = perim / ring.pitch
+    check_teeth(n_exact)
     n = max(10, int(round(n_exact)))
     if abs(n_exact - n) <= 1e-9 * n and ring.normalize:
         return ring, 1.0, n
@@ -519,4 +541,40 @@ def export_dxf(ring: Chainring, path, *, first_seat_deg: float = 0.0, fit: str =
         cv.append(f"chainopt_{key}", v if isinstance(v, str) else
                   ("none" if v is None else (f"{v:.10g}" if isinstance(v, float) else str(v))))
     doc.saveas(path)
+    return info
+
+
+# ---------------------------------------------------------------------------------------------
+# CSV (the pitch curve alone)
+# ---------------------------------------------------------------------------------------------
+def export_csv(ring: Chainring, path, *, points: int = 720) -> dict:
+    """Write the ring's pitch curve to ``path`` as ``points`` comma-separated (x, y) rows in mm
+    (ring frame, as the drawings; counterclockwise, at equal steps of the curve parameter, as
+    :meth:`Chainring.outline`), after ``#`` comment lines naming the ring and the columns:
+    the file :meth:`Chainring.from_file` (and ``chainopt compare --rings FILE``) reads back.
+    Returns the numbers of the ring (``format``, ``path``, ``name``, ``kind``, ``teeth``,
+    ``pitch_mm``, ``perimeter_mm``, ``ratio``, ``orientation_deg``, ``r_min_mm``, ``r_max_mm``,
+    ``points``)."""
+    if not isinstance(ring, Chainring):
+        raise TypeError(f"ring must be a chainopt.Chainring, got {type(ring).__name__}")
+    points = V.integer("points", points, lo=8, hi=1 << 20)
+    path = os.fspath(path)
+    xy = ring.outline(points) * 1e3
+    circ = ring.is_circular
+    info = {"format": "csv", "path": path, "name": ring.name or "chainring", "kind": ring.kind,
+            "teeth": ring.teeth, "pitch_mm": ring.pitch * 1e3,
+            "perimeter_mm": ring.perimeter * 1e3, "ratio": ring.ratio,
+            "orientation_deg": None if circ else ring.orientation_deg,
+            "r_min_mm": ring.r_min * 1e3, "r_max_mm": ring.r_max * 1e3, "points": points}
+    ori = "-" if circ else f"{info['orientation_deg']:.4f} deg"
+    name = " ".join(info["name"].split())  # one comment line
+    head = [f"{name}: pitch curve of chainopt ({ring.kind} ring)",
+            f"teeth {ring.teeth}, chain pitch {info['pitch_mm']:g} mm, perimeter "
+            f"{info['perimeter_mm']:.6f} mm, ratio {info['ratio']:.6f}, orientation {ori}",
+            "ring frame: origin at the bolt-circle centre (crank axle), x along the right crank "
+            "arm, y 90 deg counterclockwise, drive-side view; mm",
+            "x_mm,y_mm"]
+    with open(path, "w", encoding="utf-8") as fh:
+        fh.write("".join(f"# {ln}\n" for ln in head))
+        fh.write("".join(f"{x:.9f},{y:.9f}\n" for x, y in xy))
     return info

@@ -87,6 +87,18 @@ _KIND = {"fixed": 0, "conditional": 1, "moving": 2}
 _COORD = {"hip_flexion_r": 0, "knee_angle_r": 1, "ankle_angle_r": 2}
 
 
+def _periodic_deg(angle: float) -> float:
+    """The angle [deg] equivalent to ``angle`` in (-180, 180], computed exactly: math.fmod is
+    exact, and so is the one subtraction or addition of 360 (Sterbenz: the operands are within a
+    factor 2 of each other)."""
+    r = math.fmod(angle, 360.0)
+    if r > 180.0:
+        r -= 360.0
+    elif r <= -180.0:
+        r += 360.0
+    return r + 0.0  # -0.0 -> 0.0
+
+
 def _load_json(path):
     with open(path) as fh:
         return json.load(fh)
@@ -125,7 +137,9 @@ class Rider:
     ``PASSIVE_MODELS``; ``joint_damping`` [N m s / rad].  ``conditional_blend_deg``: half-width
     of the smoothed switch of gait2392's conditional path points (0 = the exact switch).
     Initial state: the foot at ``pedal_angle0_deg`` in the world (default 20 deg toe down)
-    turning at ``pedal_rate0`` [rad/s].
+    turning at ``pedal_rate0`` [rad/s].  ``pedal_angle0_deg`` is a direction: any value in
+    [-360, 360] is accepted and stored as its equivalent in (-180, 180] (340 becomes -20,
+    exactly), the range the model's initial pose is solved in.
 
     Every field is checked on construction and by ``with_`` (TypeError or ValueError naming
     the field, its value and the allowed range; seating within 2 m of the crank, the spindle
@@ -188,7 +202,8 @@ class Rider:
         V.real("pelvis_tilt_deg", self.pelvis_tilt_deg, lo=-180.0, hi=180.0)
         V.real("spindle_x", self.spindle_x, lo=-0.5, hi=0.5)
         V.real("spindle_y", self.spindle_y, lo=-0.5, hi=0.5)
-        V.real("pedal_angle0_deg", self.pedal_angle0_deg, lo=-360.0, hi=360.0)
+        pa = V.real("pedal_angle0_deg", self.pedal_angle0_deg, lo=-360.0, hi=360.0)
+        object.__setattr__(self, "pedal_angle0_deg", _periodic_deg(pa))
         V.real("pedal_rate0", self.pedal_rate0, lo=-1000.0, hi=1000.0)
         V.boolean("muscles_on", self.muscles_on)
         V.boolean("passive_on", self.passive_on)
