@@ -65,10 +65,11 @@ and a ``<function>`` one of (OpenSim class in brackets)::
     {"type": "polynomial", "coefficients": [...]}         [PolynomialFunction], highest power first
     {"type": "multiplier", "scale": s, "function": <function>}  [MultiplierFunction] f = s g(q)
 
-Any other function class raises ``ValueError``. So do a malformed file, a model of another
+Any other function class raises ``ModelError`` (a ``ValueError``). So do a malformed file, a model of another
 family (e.g. PinJoints instead of CustomJoints, wrapping, path points on bodies outside the
 leg chain), a missing body, joint or muscle, and non-physical values (non-positive masses,
-lengths, forces or velocities, impossible inertias). The message names the element, and the
+lengths, forces or velocities, impossible inertias, muscle forces, lengths or velocities far
+beyond those of any published lower-limb model). The message names the element, and the
 value where there is one.
 
 ``write_rider_json(model, path)`` writes the dict as JSON (sorted keys, indent 1), and
@@ -92,6 +93,12 @@ import math
 import os
 import sys
 import xml.etree.ElementTree as ET
+
+try:
+    from .errors import ModelError
+except ImportError:  # loaded as a file, outside the package (python osim.py, its tests)
+    class ModelError(ValueError):
+        """The file is not a usable model of the gait2392 family."""
 
 __all__ = ["DEFAULT_MUSCLES", "FORMAT", "LICENSE", "read_osim", "write_rider_json", "main"]
 
@@ -126,6 +133,18 @@ _MUSCLE_PARAMETERS = (
     "max_isometric_force", "optimal_fiber_length", "tendon_slack_length",
     "pennation_angle_at_optimal", "max_contraction_velocity",
 )
+# Upper limits of physical muscle parameters, an order of magnitude or more above the largest
+# of published lower-limb models (max_isometric_force, optimal_fiber_length, tendon_slack_length,
+# max_contraction_velocity: gait2392_simbody.osim at most 3549 N, 0.52 m, 0.425 m, 10;
+# Rajagopal2016.osim at most 6195 N, 0.403 m, 0.449 m, 10), so that a file in another unit or a typo fails at once
+# instead of integrating a stiff, meaningless model for minutes.
+_MUSCLE_PARAMETER_MAX = {"max_isometric_force": 5.0e4, "optimal_fiber_length": 2.0,
+                         "tendon_slack_length": 2.0, "max_contraction_velocity": 100.0}
+_MUSCLE_PARAMETER_WHY = {
+    "max_isometric_force": "N; the strongest lower-limb muscles are below 7000 N",
+    "optimal_fiber_length": "m", "tendon_slack_length": "m",
+    "max_contraction_velocity": "optimal fiber lengths per second; published values are 10-12",
+}
 # Scalar muscle properties copied into "properties" when present (Thelen2003Muscle names,
 # model-data.md §2.6, plus the common Muscle/Millard ones).
 _MUSCLE_PROPERTIES = (
@@ -168,14 +187,14 @@ class _Reader:
         try:
             self.root = ET.fromstring(data)
         except ET.ParseError as exc:
-            raise ValueError(f"malformed XML in {self.file}: {exc}") from None
+            raise ModelError(f"malformed XML in {self.file}: {exc}") from None
         if self.root.tag != "OpenSimDocument":
-            raise ValueError(
+            raise ModelError(
                 f"{self.file} is not an OpenSim model: root element <{self.root.tag}>, "
                 "expected <OpenSimDocument>")
         self.model = self.root.find("Model")
         if self.model is None:
-            raise ValueError(f"<OpenSimDocument> in {self.file} has no <Model> element")
+            raise ModelError(f"<OpenSimDocument> in {self.file} has no <Model> element")
         self.version = self.root.get("Version", "")
 
     # -- low-level helpers -------------------------------------------------------------
@@ -183,7 +202,7 @@ class _Reader:
         child = el.find(tag)
         if child is None or child.text is None or not child.text.strip():
             if required:
-                raise ValueError(f"{where} in {self.file}: missing <{tag}>")
+                raise ModelError(f"{where} in {self.file}: missing <{tag}>")
             return None
         return child.text.strip()
 
@@ -191,12 +210,12 @@ class _Reader:
         try:
             vals = [float(t) for t in text.split()]
         except ValueError:
-            raise ValueError(f"{where} in {self.file}: not a list of numbers: {text!r}") from None
+            raise ModelError(f"{where} in {self.file}: not a list of numbers: {text!r}") from None
         if n is not None and len(vals) != n:
-            raise ValueError(f"{where} in {self.file}: expected {n} numbers, got {len(vals)}")
+            raise ModelError(f"{where} in {self.file}: expected {n} numbers, got {len(vals)}")
         for v in vals:
             if not math.isfinite(v):
-                raise ValueError(f"{where} in {self.file}: non-finite value {v}")
+                raise ModelError(f"{where} in {self.file}: non-finite value {v}")
         return [_num(v) for v in vals]
 
     def vec(self, el, tag, where, n=3):
@@ -217,19 +236,19 @@ class _Reader:
         if wrapper is not None:
             inner = list(wrapper)
             if len(inner) != 1:
-                raise ValueError(
+                raise ModelError(
                     f"{where} in {self.file}: <{prop}> must hold exactly one function, "
                     f"found {len(inner)}")
             return self.function(inner[0], where)
         for child in parent:
             if child.get("name") == prop:
                 return self.function(child, where)
-        raise ValueError(f"{where} in {self.file}: missing function <{prop}>")
+        raise ModelError(f"{where} in {self.file}: missing function <{prop}>")
 
     def function(self, el, where):
         tag = el.tag
         if tag not in _FUNCTION_TAGS:
-            raise ValueError(
+            raise ModelError(
                 f"{where} in {self.file}: unsupported function type <{tag}>; supported: "
                 + ", ".join(sorted(_FUNCTION_TAGS)))
         w = f"{where} <{tag}>"
@@ -242,7 +261,7 @@ class _Reader:
             # SimTK::Function::Polynomial, coefficients of the highest power first.
             c = self.floats(self.text(el, "coefficients", w), f"{w} <coefficients>")
             if not c:
-                raise ValueError(f"{w} in {self.file}: empty <coefficients>")
+                raise ModelError(f"{w} in {self.file}: empty <coefficients>")
             return {"type": "polynomial", "coefficients": c}
         if tag == "MultiplierFunction":
             return {"type": "multiplier", "scale": self.scalar(el, "scale", w),
@@ -251,12 +270,12 @@ class _Reader:
         x = self.floats(self.text(el, "x", w), f"{w} <x>")
         y = self.floats(self.text(el, "y", w), f"{w} <y>")
         if len(x) != len(y):
-            raise ValueError(f"{w} in {self.file}: {len(x)} x values but {len(y)} y values")
+            raise ModelError(f"{w} in {self.file}: {len(x)} x values but {len(y)} y values")
         if len(x) < 2:
-            raise ValueError(f"{w} in {self.file}: needs at least 2 points, got {len(x)}")
+            raise ModelError(f"{w} in {self.file}: needs at least 2 points, got {len(x)}")
         for a, b in zip(x, x[1:]):
             if not b > a:
-                raise ValueError(
+                raise ModelError(
                     f"{w} in {self.file}: x must increase strictly, got {a} then {b}")
         kind = {"SimmSpline": "simm_spline", "NaturalCubicSpline": "natural_cubic_spline",
                 "PiecewiseLinearFunction": "piecewise_linear"}[tag]
@@ -266,14 +285,14 @@ class _Reader:
     def body_elements(self):
         objs = self.model.find("BodySet/objects")
         if objs is None:
-            raise ValueError(f"model in {self.file} has no <BodySet>")
+            raise ModelError(f"model in {self.file} has no <BodySet>")
         return {b.get("name"): b for b in objs.findall("Body")}
 
     def body(self, el, name):
         where = f"body '{name}'"
         mass = self.scalar(el, "mass", where)
         if not mass > 0:
-            raise ValueError(f"{where} in {self.file}: non-physical mass {mass} kg (must be > 0)")
+            raise ModelError(f"{where} in {self.file}: non-physical mass {mass} kg (must be > 0)")
         com = self.vec(el, "mass_center", where)
         if el.find("inertia") is not None:                     # OpenSim 4.0: Vec6
             inertia = self.vec(el, "inertia", where, 6)
@@ -282,13 +301,13 @@ class _Reader:
                        for c in ("xx", "yy", "zz", "xy", "xz", "yz")]
         ixx, iyy, izz = inertia[:3]
         if not (ixx > 0 and iyy > 0 and izz > 0):
-            raise ValueError(
+            raise ModelError(
                 f"{where} in {self.file}: non-physical inertia {inertia} "
                 "(moments about the COM must be > 0)")
         # Moments of inertia of a rigid body obey the triangle inequality in any frame.
         tol = 1e-9 * (ixx + iyy + izz)
         if ixx + iyy < izz - tol or iyy + izz < ixx - tol or izz + ixx < iyy - tol:
-            raise ValueError(
+            raise ModelError(
                 f"{where} in {self.file}: non-physical inertia {inertia} "
                 "(violates the triangle inequality Ixx + Iyy >= Izz, ...)")
         return {"name": name, "mass": mass, "com": com, "inertia": inertia}
@@ -331,7 +350,7 @@ class _Reader:
                          self.vec(el, "orientation", where))
                 coords = el.findall("CoordinateSet/objects/Coordinate")
                 if (self.text(el, "reverse", where, required=False) or "false") == "true":
-                    raise ValueError(f"{where} in {self.file}: reversed joints are not supported")
+                    raise ModelError(f"{where} in {self.file}: reversed joints are not supported")
                 joints[name] = (el, parent, child, coords)
         return joints
 
@@ -340,7 +359,7 @@ class _Reader:
         w = f"{where} coordinate '{name}'"
         lo, hi = self.vec(el, "range", w, 2)
         if not lo < hi:
-            raise ValueError(f"{w} in {self.file}: empty range [{lo}, {hi}]")
+            raise ModelError(f"{w} in {self.file}: empty range [{lo}, {hi}]")
         default = self.scalar(el, "default_value", w, required=False)
         return name, {"range": [lo, hi], "default_value": 0.0 if default is None else default}
 
@@ -348,46 +367,46 @@ class _Reader:
         el, parent, child, coord_els = info
         where = f"joint '{name}'"
         if el.tag != "CustomJoint":
-            raise ValueError(
+            raise ModelError(
                 f"{where} in {self.file} is a {el.tag}; the gait2392 family uses CustomJoints "
                 "(another model family?)")
         if parent[0] != parent_name or child[0] != child_name:
-            raise ValueError(
+            raise ModelError(
                 f"{where} in {self.file} connects '{parent[0]}' -> '{child[0]}', "
                 f"expected '{parent_name}' -> '{child_name}'")
         if any(child[1]) or any(child[2]):
-            raise ValueError(
+            raise ModelError(
                 f"{where} in {self.file}: a joint frame offset in the child body "
                 f"(location {child[1]}, orientation {child[2]}) is not supported")
         coords = dict(self.coordinate(c, where) for c in coord_els)
         if not coords:
-            raise ValueError(f"{where} in {self.file} has no coordinates")
+            raise ModelError(f"{where} in {self.file} has no coordinates")
         first = next(iter(coords))
         st = el.find("SpatialTransform")
         if st is None:
-            raise ValueError(f"{where} in {self.file}: missing <SpatialTransform>")
+            raise ModelError(f"{where} in {self.file}: missing <SpatialTransform>")
         by_name = {ta.get("name"): ta for ta in st.findall("TransformAxis")}
         axes = []
         for ax_name in _AXES:
             ta = by_name.get(ax_name)
             w = f"{where} TransformAxis '{ax_name}'"
             if ta is None:
-                raise ValueError(f"{where} in {self.file}: missing TransformAxis '{ax_name}'")
+                raise ModelError(f"{where} in {self.file}: missing TransformAxis '{ax_name}'")
             axis = self.vec(ta, "axis", w)
             if not any(axis):
-                raise ValueError(f"{w} in {self.file}: zero axis {axis}")
+                raise ModelError(f"{w} in {self.file}: zero axis {axis}")
             cnames = (self.text(ta, "coordinates", w, required=False) or "").split()
             if len(cnames) > 1:
-                raise ValueError(
+                raise ModelError(
                     f"{w} in {self.file}: functions of several coordinates {cnames} "
                     "are not supported")
             cname = cnames[0] if cnames else None
             if cname is not None and cname not in coords:
-                raise ValueError(
+                raise ModelError(
                     f"{w} in {self.file}: coordinate '{cname}' is not a coordinate of the joint")
             func = self.function_of(ta, "function", w)
             if cname is None and func["type"] != "constant":
-                raise ValueError(
+                raise ModelError(
                     f"{w} in {self.file}: a {func['type']} function needs a coordinate")
             axes.append({"axis": axis, "coordinate": cname, "function": func})
         return {
@@ -413,14 +432,14 @@ class _Reader:
             if c.tag == "CoordinateCouplerConstraint":
                 dep = self.text(c, "dependent_coordinate_name", where, required=False)
                 if dep in leg_coords:
-                    raise ValueError(
+                    raise ModelError(
                         f"{where} in {self.file} drives leg coordinate '{dep}'; "
                         "coupled coordinates are not supported")
             else:
                 tokens = {_last(t) for e in c.iter() if e.text for t in e.text.split()}
                 hit = tokens.intersection(_LEG_BODIES)
                 if hit:
-                    raise ValueError(
+                    raise ModelError(
                         f"{where} ({c.tag}) in {self.file} acts on leg bodies {sorted(hit)}; "
                         "constraints are not supported")
 
@@ -428,20 +447,20 @@ class _Reader:
     def muscle(self, name, forces, leg_coords):
         el = forces.get(name)
         if el is None:
-            raise ValueError(f"muscle '{name}' not found in {self.file}")
+            raise ModelError(f"muscle '{name}' not found in {self.file}")
         where = f"muscle '{name}'"
         gp = el.find("GeometryPath")
         if gp is None:
-            raise ValueError(f"{where} in {self.file} has no <GeometryPath>")
+            raise ModelError(f"{where} in {self.file} has no <GeometryPath>")
         wraps = gp.find("PathWrapSet/objects")
         if wraps is not None and len(wraps):
-            raise ValueError(
+            raise ModelError(
                 f"{where} in {self.file} wraps over "
                 f"{[w.get('name') or w.findtext('wrap_object') for w in wraps]}; "
                 "wrapping is not part of the gait2392 family and is not supported")
         pts = gp.find("PathPointSet/objects")
         if pts is None or len(pts) < 2:
-            raise ValueError(f"{where} in {self.file}: a path needs at least 2 points")
+            raise ModelError(f"{where} in {self.file}: a path needs at least 2 points")
         path = [self.path_point(p, where, leg_coords) for p in pts]
 
         out = {"class": el.tag}
@@ -449,11 +468,15 @@ class _Reader:
             v = self.scalar(el, key, where)
             if key == "pennation_angle_at_optimal":
                 if not 0 <= v < math.pi / 2:
-                    raise ValueError(
+                    raise ModelError(
                         f"{where} in {self.file}: non-physical {key} {v} rad "
                         "(must be in [0, pi/2))")
             elif not v > 0:
-                raise ValueError(f"{where} in {self.file}: non-physical {key} {v} (must be > 0)")
+                raise ModelError(f"{where} in {self.file}: non-physical {key} {v} (must be > 0)")
+            elif v > _MUSCLE_PARAMETER_MAX.get(key, math.inf):
+                raise ModelError(
+                    f"{where} in {self.file}: non-physical {key} {v:g} (at most "
+                    f"{_MUSCLE_PARAMETER_MAX[key]:g}: {_MUSCLE_PARAMETER_WHY[key]})")
             out[key] = v
         out["properties"] = {}
         for key in _MUSCLE_PROPERTIES:
@@ -468,10 +491,10 @@ class _Reader:
         if ref is None:
             ref = self.text(p, tag4, where, required=False)
         if ref is None:
-            raise ValueError(f"{where} in {self.file}: missing <{tag3}> / <{tag4}>")
+            raise ModelError(f"{where} in {self.file}: missing <{tag3}> / <{tag4}>")
         cname = _last(ref)
         if cname not in leg_coords:
-            raise ValueError(
+            raise ModelError(
                 f"{where} in {self.file}: coordinate '{cname}' is not a right-leg coordinate")
         return cname
 
@@ -482,10 +505,10 @@ class _Reader:
         if body is None:
             body = self.text(p, "socket_parent_frame", where, required=False)   # OpenSim 4.0
         if body is None:
-            raise ValueError(f"{where} in {self.file}: missing <body> / <socket_parent_frame>")
+            raise ModelError(f"{where} in {self.file}: missing <body> / <socket_parent_frame>")
         body = _last(body)
         if body not in _LEG_BODIES:
-            raise ValueError(
+            raise ModelError(
                 f"{where} in {self.file} is on body '{body}', which is not in the right-leg "
                 f"chain {list(_LEG_BODIES)}")
         out = {"name": pname, "body": _short(body)}
@@ -494,7 +517,7 @@ class _Reader:
         elif p.tag == "ConditionalPathPoint":
             lo, hi = self.vec(p, "range", where, 2)
             if not lo <= hi:
-                raise ValueError(f"{where} in {self.file}: empty range [{lo}, {hi}]")
+                raise ModelError(f"{where} in {self.file}: empty range [{lo}, {hi}]")
             out.update(kind="conditional", location=self.vec(p, "location", where),
                        coordinate=self._point_coordinate(
                            p, "coordinate", "socket_coordinate", where, leg_coords),
@@ -509,7 +532,7 @@ class _Reader:
                     "function": self.function_of(p, f"{c}_location", f"{where} {c}_location"),
                 }
         else:
-            raise ValueError(f"{where} in {self.file}: unsupported path point type <{p.tag}>")
+            raise ModelError(f"{where} in {self.file}: unsupported path point type <{p.tag}>")
         return out
 
     # -- the whole model ---------------------------------------------------------------
@@ -520,14 +543,14 @@ class _Reader:
         bodies = {}
         for name in _LEG_BODIES:
             if name not in body_els:
-                raise ValueError(f"body '{name}' not found in {self.file}")
+                raise ModelError(f"body '{name}' not found in {self.file}")
             bodies[_short(name)] = self.body(body_els[name], name)
 
         joint_els = self.joint_elements(body_els)
         joints = {}
         for jname, parent, child, key in _LEG_JOINTS:
             if jname not in joint_els:
-                raise ValueError(f"joint '{jname}' not found in {self.file}")
+                raise ModelError(f"joint '{jname}' not found in {self.file}")
             joints[key] = self.joint(jname, joint_els[jname], parent, child)
         leg_coords = {c for j in joints.values() for c in j["coordinates"]}
         self.check_constraints(leg_coords)
@@ -542,7 +565,7 @@ class _Reader:
         # The output must carry the model's credits and licence (CC BY 3.0 asks for credit).
         credits = (self.model.findtext("credits") or "").strip()
         if not any(m in credits.lower() for m in _LICENSE_MARKERS):
-            raise ValueError(
+            raise ModelError(
                 f"the <credits> of {self.file} do not state the CC BY 3.0 licence of the "
                 "gait2392 family; not converting a model of unknown licence")
 

@@ -216,11 +216,12 @@ def check_tolerances(rtol, atol, *, rtol_name="rtol", atol_name="atol") -> tuple
     naming the argument, its value and the documented maximum."""
     rtol = V.real(rtol_name, rtol, lo=0, lo_open=True)
     atol = V.real(atol_name, atol, lo=0, lo_open=True)
-    for name, v, hi in ((rtol_name, rtol, RTOL_MAX), (atol_name, atol, ATOL_MAX)):
+    for name, v, hi, const in ((rtol_name, rtol, RTOL_MAX, "RTOL_MAX"),
+                               (atol_name, atol, ATOL_MAX, "ATOL_MAX")):
         if v > hi:
-            raise ValueError(f"{name} must be <= {hi:g} (the largest tolerance that keeps the "
-                             f"mean crank power within about 1e-3 and the energy residual small; "
-                             f"see chainopt.simulate.RTOL_MAX), got {v!r}")
+            raise ValueError(f"{name} must be <= {hi:g} (chainopt.{const}: the largest tolerance "
+                             f"that keeps the mean crank power within about 1e-3 and the energy "
+                             f"residual small), got {v!r}")
         if v < 1e-13:
             raise ValueError(f"{name} must be >= 1e-13 (below that CVODE cannot meet it in "
                              f"double precision), got {v!r}")
