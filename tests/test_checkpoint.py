@@ -43,7 +43,8 @@ CHILD = textwrap.dedent(r'''
             p = 900.0 - 50.0 * np.sum((excs - 0.35) ** 2, axis=1) \
                 - 2e4 * (rings[:, 0] - rings[:, 1]) ** 2 + rpm
             st = np.where(excs[:, 1] > 0.8, -5, 0).astype(np.int32)
-            return np.where(st == 0, p, 0.0), st
+            p = np.where(st == 0, p, 0.0)
+            return (p, st, np.where(st == 0, 0.0, np.nan)) if kw.get("residual") else (p, st)
 
     if spec["kind"] == "anneal":
         from chainopt.anneal import anneal
@@ -174,7 +175,8 @@ class _FakeCore:
         p = 900.0 - 50.0 * np.sum((excs - 0.35) ** 2, axis=1) \
             - 2e4 * (rings[:, 0] - rings[:, 1]) ** 2 + rpm
         st = np.where(excs[:, 1] > 0.8, -5, 0).astype(np.int32)
-        return np.where(st == 0, p, 0.0), st
+        p = np.where(st == 0, p, 0.0)
+        return (p, st, np.where(st == 0, 0.0, np.nan)) if kw.get("residual") else (p, st)
 
 
 @pytest.fixture(scope="module")
@@ -240,7 +242,7 @@ def test_optimize_replay_that_diverges_raises(tmp_path, monkeypatch, rider):
     d = json.loads(path.read_text())
     (key,) = d["entries"]
     state = ck.encode({"nlopt": {
-        "start": {"nfev": 0, "nfail": 0, "best_f": -np.inf, "best_x": None},
+        "start": {"nfev": 0, "nfail": 0, "ninaccurate": 0, "best_f": -np.inf, "best_x": None},
         "evals": [["0123456789abcdef", 500.0, False]]}})
     e = d["entries"][key]
     e["state"], e["sha256"] = state, ck.checksum(key, e["settings"], state)

@@ -50,7 +50,8 @@ class _FakeCore:
         p = 900.0 - 50.0 * np.sum((excs - 0.35) ** 2, axis=1) \
             - 2e4 * (rings[:, 0] - rings[:, 1]) ** 2 + rpm
         st = np.where(excs[:, 1] > 0.8, -5, 0).astype(np.int32)
-        return np.where(st == 0, p, 0.0), st
+        p = np.where(st == 0, p, 0.0)
+        return (p, st, np.where(st == 0, 0.0, np.nan)) if kw.get("residual") else (p, st)
 
 
 class _NoCore:

@@ -59,9 +59,11 @@ def test_integration_errors_exit_1_with_one_line(argv, tmp_path, capsys):
 
 
 def test_a_huge_force_rider_exits_1(huge_force_osim, tmp_path, capsys):
+    """The reader refuses muscle forces far beyond any published model (a ModelError, before
+    any integration), so the run fails at once with exit 1."""
     assert main(["simulate", "--rider", str(huge_force_osim), "--cycles", "1", "--no-plot",
                  "--out", str(tmp_path)]) == 1
-    _one_error_line(capsys.readouterr().err, "CVODE failed")
+    _one_error_line(capsys.readouterr().err, "non-physical max_isometric_force")
 
 
 @pytest.mark.parametrize("exc, status", [

@@ -6,7 +6,7 @@ import pytest
 import chainopt
 from chainopt.anneal import anneal
 from chainopt.design import DesignSpace
-from chainopt.optimize import NLOPT_GLOBAL, NLOPT_LOCAL, _nlopt_run
+from chainopt.optimize import NLOPT_GLOBAL, NLOPT_LOCAL, Objective, _nlopt_run
 
 
 def quad(X):
@@ -20,9 +20,13 @@ def rastrigin(X):
     return -(10 * X.shape[1] + np.sum(X ** 2 - 10 * np.cos(2 * np.pi * X), axis=1))
 
 
-class FakeObjective:
+class FakeObjective(Objective):
+    """The optimizers' view of an Objective (counters, budget stages, Ctrl-C flag) on a plain
+    function."""
+
     def __init__(self, f):
         self.f, self.nfev, self.best = f, 0, (-np.inf, None)
+        self.limit, self.interrupt = None, False
 
     def __call__(self, x):
         v = float(self.f(np.asarray(x)[None, :])[0])

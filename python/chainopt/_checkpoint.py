@@ -360,10 +360,12 @@ def bounds_tolerance(lower, upper):
 
 
 def _check_objective_state(d, name, n, lower, upper) -> None:
-    """The counters of chainopt.optimize's Objective: {nfev, nfail, best_f, best_x}."""
-    need_keys(d, name, ("nfev", "nfail", "best_f", "best_x"))
+    """The counters of chainopt.optimize's Objective: {nfev, nfail, ninaccurate, best_f,
+    best_x}."""
+    need_keys(d, name, ("nfev", "nfail", "ninaccurate", "best_f", "best_x"))
     nfev = need_int(d["nfev"], f"{name}.nfev", lo=0)
-    need_int(d["nfail"], f"{name}.nfail", lo=0, hi=nfev)
+    nfail = need_int(d["nfail"], f"{name}.nfail", lo=0, hi=nfev)
+    need_int(d["ninaccurate"], f"{name}.ninaccurate", lo=0, hi=nfail)
     best = need_real(d["best_f"], f"{name}.best_f", neg_inf=True)
     if d["best_x"] is None:
         if best != -math.inf:
@@ -399,7 +401,10 @@ def _check_nlopt(d, name, n, lower, upper) -> None:
         dg, v, failed = e
         if not isinstance(dg, str) or not _DIGEST.fullmatch(dg):
             raise Invalid(f"{w}[0] is {_what(dg)}, expected a 16-digit hex digest string")
-        failed = need_bool(failed, f"{w}[2]")
+        # failed: true, false, or "inaccurate" (simulated, but scored as failed for its energy
+        # residual)
+        if failed != "inaccurate":
+            failed = need_bool(failed, f"{w}[2]")
         if failed:
             if not (isinstance(v, float) and math.isnan(v)):
                 raise Invalid(f"{w} is a failed evaluation with power {_what(v)}, expected NaN")
@@ -409,7 +414,9 @@ def _check_nlopt(d, name, n, lower, upper) -> None:
 
 def _check_done(d, name, n, lower, upper) -> None:
     need_keys(d, name, ("x", "mean_crank_power", "nfev", "nfail", "message", "success",
-                        "history"), ("verified_power",))
+                        "history"), ("verified_power", "ninaccurate"))
+    if "ninaccurate" in d:
+        need_int(d["ninaccurate"], f"{name}.ninaccurate", lo=0)
     if n is not None:
         _check_point(need_array(d["x"], f"{name}.x", (n,)), f"{name}.x", lower, upper)
     else:

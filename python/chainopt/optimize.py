@@ -171,14 +171,19 @@ def _guarded(obj, fn):
     methods call on after a forced stop)."""
     import nlopt
 
+    halted = [False]
+
     def f(z, grad):
-        if obj.halted:
+        if halted[0]:
             return 0.0
         try:
             return fn(z, grad)
         except (_BudgetSpent, _Interrupted) as exc:
-            obj.halted = True
+            halted[0] = True
             raise nlopt.ForcedStop(str(exc) or type(exc).__name__) from None
+        except BaseException:
+            halted[0] = True  # NLopt re-raises it when it returns
+            raise
 
     return f
 
@@ -211,7 +216,6 @@ class Objective:
         self.ninaccurate = 0    # evaluations rejected for their energy residual (in nfail)
         self.limit = None      # hard cap on nfev (the run's max_evals)
         self.interrupt = False  # Ctrl-C seen (set by _sigint_stops)
-        self.halted = False     # the current NLopt stage was stopped (budget or Ctrl-C)
         self.time_grad = 0.0
         self.grad_times = []  # wall time of each successful gradient evaluation [s]
         self.best = (-math.inf, None)
@@ -223,14 +227,13 @@ class Objective:
     @contextlib.contextmanager
     def stage(self, budget: int):
         """Within the block at most ``budget`` more evaluations (and never past ``limit``)."""
-        outer, halted = self.limit, self.halted
+        outer = self.limit
         cap = self.nfev + int(budget)
         self.limit = cap if outer is None else min(outer, cap)
-        self.halted = False
         try:
             yield
         finally:
-            self.limit, self.halted = outer, halted or self.interrupt
+            self.limit = outer
 
     def left(self) -> int | None:
         """Evaluations left under ``limit`` (None: no limit)."""
@@ -253,11 +256,12 @@ class Objective:
 
     # ---- counters and the evaluation log (checkpoints)
     def state(self) -> dict:
-        return {"nfev": self.nfev, "nfail": self.nfail, "best_f": self.best[0],
-                "best_x": self.best[1]}
+        return {"nfev": self.nfev, "nfail": self.nfail, "ninaccurate": self.ninaccurate,
+                "best_f": self.best[0], "best_x": self.best[1]}
 
     def set_state(self, d: dict) -> None:
         self.nfev, self.nfail = int(d["nfev"]), int(d["nfail"])
+        self.ninaccurate = int(d["ninaccurate"])
         self.best = (float(d["best_f"]),
                      None if d["best_x"] is None else np.array(d["best_x"], float))
 
@@ -278,6 +282,7 @@ class Objective:
         p, st = np.empty(len(X)), np.zeros(len(X), int)
         for i, x in enumerate(X):
             digest, value, failed = self._replay.popleft()
+            self.ninaccurate += failed == "inaccurate"
             if digest != ck.x_digest(x):
                 raise ck.CheckpointError(
                     f"resuming from the checkpoint: evaluation {self.nfev + i + 1} asks for a "
@@ -306,8 +311,8 @@ class Objective:
             st = np.where(bad, -100, st)
             p = np.where(st == 0, p, np.nan)
             if self.log is not None:
-                self.log.extend([ck.x_digest(x), float(v), bool(s != 0)]
-                                for x, v, s in zip(X, p, st))
+                self.log.extend([ck.x_digest(x), float(v), "inaccurate" if b else bool(s != 0)]
+                                for x, v, s, b in zip(X, p, st, bad))
         self.nfev += len(X)
         self.nfail += int(np.sum(st != 0))
         i = int(np.nanargmax(p)) if np.any(np.isfinite(p)) else -1
@@ -827,6 +832,7 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str =
             ckpt = ck.RunCheckpoint(checkpoint, settings, checkpoint_every, bool(resume), obj)
             done = ckpt.entry.get("done")
             if done is not None:
+                obj.ninaccurate = int(done.get("ninaccurate", 0))
                 return _result(obj, space, np.asarray(done["x"], float),
                                float(done["mean_crank_power"]),
                                int(done["nfev"]), int(done["nfail"]), done["message"],
@@ -914,8 +920,10 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str =
             if not interrupted:
                 h = [tuple(e) for e in hist] if hist else [(obj.nfev, fbest)]
                 ckpt.entry = {"done": {"x": xbest, "mean_crank_power": fbest, "nfev": obj.nfev,
-                                       "nfail": obj.nfail, "message": msg, "success": bool(success),
-                                       "history": h, "verified_power": verified}}
+                                       "nfail": obj.nfail, "message": msg,
+                                       "success": bool(success), "history": h,
+                                       "verified_power": verified,
+                                       "ninaccurate": obj.ninaccurate}}
                 ckpt.write()
                 wall = ckpt.entry["wall_time"]
         grad_cost = math.nan
