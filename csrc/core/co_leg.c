@@ -580,12 +580,13 @@ static void muscle_state(const co_model *m, const co_actuator *ac, double a, dou
    *   F(w) = A (d1 w + d4) + beta (sinh w - d3) / d2 - target = 0,
    * F is strictly decreasing (d1, d2 < 0), convex for w < 0 and concave for w > 0; Newton from
    * the undamped inverse, kept inside a bracket (derived). */
-  const double d1 = -0.3211346127989808, d2 = -8.149, d3 = -0.374, d4 = 0.8825327733249912;
+  const double d1 = CO_FV_D1, d2 = CO_FV_D2, d3 = CO_FV_D3, d4 = CO_FV_D4; /* co_model.h */
   /* initial guess: the undamped inverse, or the damping-dominated solution with f_V at its
-   * nearer bound, whichever leaves the smaller residual */
-  double w = asinh(d2 * (target - A * (target > 0.9 * A ? 1.794 : 0.0)) / beta + d3);
+   * nearer bound (0, or f_V(+1) once the target is above 0.9 A), whichever leaves the smaller
+   * residual; the undamped inverse is clipped just inside (0, f_V(+1)) */
+  double w = asinh(d2 * (target - A * (target > 0.9 * A ? CO_FV_AT_VMAX : 0.0)) / beta + d3);
   if (A > 1e-6) {
-    const double wu = (co_clip(target / A, 1e-3, 1.79) - d4) / d1;
+    const double wu = (co_clip(target / A, 1e-3, 1.79) - d4) / d1; /* 1.79 < CO_FV_AT_VMAX */
     const double Fu = A * (d1 * wu + d4) + beta * (sinh(wu) - d3) / d2 - target;
     const double Fd = A * (d1 * w + d4) + beta * (sinh(w) - d3) / d2 - target;
     if (fabs(Fu) < fabs(Fd)) w = wu;

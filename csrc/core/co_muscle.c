@@ -52,10 +52,9 @@ double co_muscle_fl_passive(double l, double *dfp) {
 }
 
 /* Force-velocity, v = fiber velocity / vmax (shortening < 0):
- *   f_V = d1 asinh(d2 v + d3) + d4   (De Groote et al. 2016 eq. S4; OpenSim constants give
- * f_V(-1) = 0, f_V(0) = 1, f_V(+1) = 1.794, the eccentric plateau near 1.8). */
-static const double FV_D1 = -0.3211346127989808, FV_D2 = -8.149, FV_D3 = -0.374,
-                    FV_D4 = 0.8825327733249912;
+ *   f_V = d1 asinh(d2 v + d3) + d4   (De Groote et al. 2016 eq. S4; the constants CO_FV_D1..D4
+ * of co_model.h give f_V(-1) = 0, f_V(0) = 1, f_V(+1) = 1.794, the eccentric plateau near 1.8). */
+static const double FV_D1 = CO_FV_D1, FV_D2 = CO_FV_D2, FV_D3 = CO_FV_D3, FV_D4 = CO_FV_D4;
 
 double co_muscle_fv(double v, double *dfv) {
   const double z = FV_D2 * v + FV_D3;

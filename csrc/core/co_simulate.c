@@ -548,44 +548,20 @@ static void err_handler(int code, const char *module, const char *func, char *ms
 }
 #endif
 
+/* one recorded row: every channel of CO_REC_SCALARS and CO_REC_PER_ACT (co_model.h) */
 static void record_row(const co_model *m, const co_legin *in, const double *y, const co_legout *o,
                        double *row) {
   const int na = m->nact;
-  row[CO_REC_THETA] = in->theta;
-  row[CO_REC_OMEGA] = in->omega;
-  row[CO_REC_ALPHA] = in->alpha;
-  row[CO_REC_POWER] = o->crank_power;
-  row[CO_REC_TORQUE] = o->crank_torque;
-  row[CO_REC_FX] = o->pedal_force[0];
-  row[CO_REC_FY] = o->pedal_force[1];
-  for (int j = 0; j < 3; j++) {
-    row[CO_REC_Q0 + j] = o->q[j];
-    row[CO_REC_QD0 + j] = o->qd[j];
-    row[CO_REC_PASS0 + j] = o->passive[j];
-    row[CO_REC_MUS0 + j] = o->mus_moment[j];
-  }
-  row[CO_REC_BETA] = y[0];
-  row[CO_REC_BETAD] = y[1];
-  row[CO_REC_ENERGY] = o->energy;
-  row[CO_REC_WCRANK] = y[2 + 2 * na];
-  row[CO_REC_WPASS] = y[3 + 2 * na];
-  row[CO_REC_KNEE_COMP] = o->knee_compression;
-  row[CO_REC_KNEE_SHEAR] = o->knee_shear;
-  row[CO_REC_KNEE_ISX] = o->knee_interseg[0];
-  row[CO_REC_KNEE_ISY] = o->knee_interseg[1];
+#define CO_REC_PUT_(name, width, doc, value) \
+  for (int j = 0; j < (width); j++) row[CO_REC_##name + j] = (value);
+  CO_REC_SCALARS(CO_REC_PUT_)
+#undef CO_REC_PUT_
   for (int i = 0; i < na; i++) {
     double *r = row + CO_REC_NSCALAR + CO_REC_NPERACT * i;
-    r[CO_RECA_U] = o->u[i];
-    r[CO_RECA_A] = o->a[i];
-    r[CO_RECA_LM] = o->lm[i];
-    r[CO_RECA_VM] = o->vm[i];
-    r[CO_RECA_FT] = o->ft[i];
-    r[CO_RECA_PMT] = o->pmt[i];
-    r[CO_RECA_LMT] = o->lmt[i];
-    r[CO_RECA_ARM0] = o->arm[i][0];
-    r[CO_RECA_ARM1] = o->arm[i][1];
-    r[CO_RECA_ARM2] = o->arm[i][2];
-    r[CO_RECA_WMT] = y[4 + 2 * na + i];
+#define CO_RECA_PUT_(name, width, doc, value) \
+  for (int j = 0; j < (width); j++) r[CO_RECA_##name + j] = (value);
+    CO_REC_PER_ACT(CO_RECA_PUT_)
+#undef CO_RECA_PUT_
   }
 }
 

@@ -1662,6 +1662,37 @@ static int module_exec(PyObject *m) {
   if (PyModule_AddObject(m, "ModelError", ModelError) < 0) return -1;
   PyModule_AddIntConstant(m, "REC_WIDTH_SCALAR", CO_REC_NSCALAR);
   PyModule_AddIntConstant(m, "REC_WIDTH_PER_ACT", CO_REC_NPERACT);
+  /* the recorded channels (co_model.h CO_REC_SCALARS / CO_REC_PER_ACT): (name, offset, width,
+   * doc) in row order */
+#define CO_REC_ROW_(name, width, doc, value) \
+  Py_BuildValue("(siis)", #name, CO_REC_##name, width, doc),
+#define CO_RECA_ROW_(name, width, doc, value) \
+  Py_BuildValue("(siis)", #name, CO_RECA_##name, width, doc),
+  PyObject *sc[] = {CO_REC_SCALARS(CO_REC_ROW_) NULL};
+  PyObject *pa[] = {CO_REC_PER_ACT(CO_RECA_ROW_) NULL};
+#undef CO_REC_ROW_
+#undef CO_RECA_ROW_
+  const Py_ssize_t nsc = (Py_ssize_t)(sizeof sc / sizeof sc[0]) - 1,
+                   npa = (Py_ssize_t)(sizeof pa / sizeof pa[0]) - 1;
+  PyObject *tsc = PyTuple_New(nsc), *tpa = PyTuple_New(npa);
+  int bad = !tsc || !tpa;
+  for (Py_ssize_t k = 0; k < nsc; k++) {
+    if (!sc[k] || bad) bad = 1;
+    if (bad) Py_XDECREF(sc[k]); else PyTuple_SET_ITEM(tsc, k, sc[k]);
+  }
+  for (Py_ssize_t k = 0; k < npa; k++) {
+    if (!pa[k] || bad) bad = 1;
+    if (bad) Py_XDECREF(pa[k]); else PyTuple_SET_ITEM(tpa, k, pa[k]);
+  }
+  if (bad || PyModule_AddObject(m, "REC_SCALARS", tsc) < 0) {
+    Py_XDECREF(tsc);
+    Py_XDECREF(tpa);
+    return -1;
+  }
+  if (PyModule_AddObject(m, "REC_PER_ACT", tpa) < 0) {
+    Py_DECREF(tpa);
+    return -1;
+  }
   PyModule_AddIntConstant(m, "NGROUP", CO_NGROUP);
   PyModule_AddIntConstant(m, "MAX_ACT", CO_MAX_ACT);
   PyModule_AddIntConstant(m, "RING_KMAX", CO_RING_KMAX);

@@ -34,10 +34,11 @@ from .rider import Rider
 
 NS = _core.REC_WIDTH_SCALAR
 NA = _core.REC_WIDTH_PER_ACT
-_SC = dict(theta=0, omega=1, alpha=2, power=3, torque=4, fx=5, fy=6, q=7, qd=10, beta=13,
-           betad=14, passive=15, mus=18, energy=21, wcrank=22, wpass=23, knee_comp=24,
-           knee_shear=25, knee_is=26)
-_AC = dict(u=0, a=1, lm=2, vm=3, ft=4, pmt=5, lmt=6, arm=7, wmt=10)
+#: the recorded channels, from the C core's one definition (co_model.h CO_REC_SCALARS and
+#: CO_REC_PER_ACT): name -> (offset in a row, width); per-actuator offsets within an actuator's
+#: block of NA values, which follow the NS scalars
+_SC = {name: (off, w) for name, off, w, _doc in _core.REC_SCALARS}
+_AC = {name: (off, w) for name, off, w, _doc in _core.REC_PER_ACT}
 
 
 @dataclass(frozen=True)
@@ -307,33 +308,35 @@ def simulate(rider: Rider, ring: Chainring, excitation: Excitation | None = None
         rec = np.zeros((2, 0, NS + NA * na))
     n = rec.shape[1]
     tt = np.arange(n) * T / max(spc, 1)
-    s = lambda k, w=1: rec[:, :, k:k + w]  # noqa: E731
+    tl = lambda a: np.moveaxis(a, 0, 1)  # (2, n, ...) -> (n, 2, ...)  # noqa: E731
 
-    def act(k, w=1):
+    def s(name):
+        """Scalar channel `name` of both legs: (n, 2), or (n, 2, width)."""
+        k, w = _SC[name]
+        return tl(rec[:, :, k] if w == 1 else rec[:, :, k:k + w])
+
+    def act(name):
+        """Per-actuator channel `name`: (n, 2, nact), or (n, 2, nact, width)."""
+        k, w = _AC[name]
         idx = NS + NA * np.arange(na)[:, None] + k + np.arange(w)[None, :]
         a = rec[:, :, idx]  # (2, n, na, w)
-        return a[..., 0] if w == 1 else a
+        return tl(a[..., 0] if w == 1 else a)
 
-    tl = lambda a: np.moveaxis(a, 0, 1)  # (2, n, ...) -> (n, 2, ...)  # noqa: E731
-    leg_p = tl(s(_SC["power"])[..., 0])
-    omega = rec[0, :, _SC["omega"]]
+    leg_p = s("power")
+    omega = rec[0, :, _SC["omega"][0]]
     return SimResult(
-        time=tt, crank_angle=rec[0, :, _SC["theta"]].copy(), crank_velocity=omega.copy(),
-        crank_acceleration=rec[0, :, _SC["alpha"]].copy(),
+        time=tt, crank_angle=rec[0, :, _SC["theta"][0]].copy(), crank_velocity=omega.copy(),
+        crank_acceleration=rec[0, :, _SC["alpha"][0]].copy(),
         crank_torque=leg_p.sum(axis=1) / np.where(omega > 0, omega, np.nan),
         crank_power=leg_p.sum(axis=1), leg_crank_power=leg_p,
-        pedal_force=tl(s(_SC["fx"], 2)), joint_angles=tl(s(_SC["q"], 3)),
-        joint_velocities=tl(s(_SC["qd"], 3)),
-        pedal_angle=tl(s(_SC["beta"])[..., 0]) + math.radians(rider.pelvis_tilt_deg),
-        passive_moments=tl(s(_SC["passive"], 3)), muscle_moments=tl(s(_SC["mus"], 3)),
-        leg_energy=tl(s(_SC["energy"])[..., 0]),
-        excitation=tl(act(_AC["u"])), activation=tl(act(_AC["a"])),
-        fiber_length=tl(act(_AC["lm"])), fiber_velocity=tl(act(_AC["vm"])),
-        tendon_force=tl(act(_AC["ft"])), musculotendon_length=tl(act(_AC["lmt"])),
-        musculotendon_power=tl(act(_AC["pmt"])), moment_arms=tl(act(_AC["arm"], 3)),
-        knee_compression=tl(s(_SC["knee_comp"])[..., 0]),
-        knee_shear=tl(s(_SC["knee_shear"])[..., 0]),
-        knee_intersegmental=tl(s(_SC["knee_is"], 2)),
+        pedal_force=s("pedal_force"), joint_angles=s("q"), joint_velocities=s("qd"),
+        pedal_angle=s("beta") + math.radians(rider.pelvis_tilt_deg),
+        passive_moments=s("passive"), muscle_moments=s("mus"), leg_energy=s("energy"),
+        excitation=act("u"), activation=act("a"), fiber_length=act("lm"),
+        fiber_velocity=act("vm"), tendon_force=act("ft"), musculotendon_length=act("lmt"),
+        musculotendon_power=act("pmt"), moment_arms=act("arm"),
+        knee_compression=s("knee_comp"), knee_shear=s("knee_shear"),
+        knee_intersegmental=s("knee_is"),
         mean_crank_power=float(sum(info["mean_power"])),
         leg_mean_power=np.array(info["mean_power"]), period=T, cadence_rpm=cadence_rpm,
         cycles=cycles, samples_per_cycle=max(spc, 1), energy=energy,

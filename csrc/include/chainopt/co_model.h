@@ -134,6 +134,15 @@ int co_model_check(const co_model *m, char *err, size_t errsz);
  * ------------------------------------------------------------------------------------------- */
 double co_muscle_fl_active(double lm, double *dfl);  /* De Groote et al. 2016 */
 double co_muscle_fl_passive(double lm, double *dfp); /* De Groote et al. 2016, C1 at l = 1 */
+/* Force-velocity f_V(v) = D1 asinh(D2 v + D3) + D4, v = fiber velocity / vmax (shortening < 0)
+ * (De Groote et al. 2016 eq. S4 with OpenSim's constants): f_V(-1) = 0, f_V(0) = 1 and
+ * f_V(+1) = CO_FV_AT_VMAX = 1.794 (to four digits; tests/c/test_muscle.c checks it).  The one
+ * definition used by co_muscle_fv, its inverse and the fiber-velocity solve of co_leg.c. */
+#define CO_FV_D1 (-0.3211346127989808)
+#define CO_FV_D2 (-8.149)
+#define CO_FV_D3 (-0.374)
+#define CO_FV_D4 0.8825327733249912
+#define CO_FV_AT_VMAX 1.794
 double co_muscle_fv(double v, double *dfv);          /* v = fiber velocity / vmax */
 double co_muscle_fv_inverse(double f);
 /* half-width of the tendon's smoothed toe region, as a fraction of the strain at F0 */
@@ -236,18 +245,55 @@ typedef struct co_simopts {
   double exc[CO_NEXC];          /* excitation parameters, eq. (1) */
 } co_simopts;
 
-/* Recorded channels per leg and sample: CO_REC_NSCALAR scalars then CO_REC_NPERACT per actuator.*/
-enum co_rec_scalar {
-  CO_REC_THETA, CO_REC_OMEGA, CO_REC_ALPHA, CO_REC_POWER, CO_REC_TORQUE, CO_REC_FX, CO_REC_FY,
-  CO_REC_Q0, CO_REC_Q1, CO_REC_Q2, CO_REC_QD0, CO_REC_QD1, CO_REC_QD2, CO_REC_BETA,
-  CO_REC_BETAD, CO_REC_PASS0, CO_REC_PASS1, CO_REC_PASS2, CO_REC_MUS0, CO_REC_MUS1, CO_REC_MUS2,
-  CO_REC_ENERGY, CO_REC_WCRANK, CO_REC_WPASS, CO_REC_KNEE_COMP, CO_REC_KNEE_SHEAR,
-  CO_REC_KNEE_ISX, CO_REC_KNEE_ISY, CO_REC_NSCALAR
-};
-enum co_rec_act {
-  CO_RECA_U, CO_RECA_A, CO_RECA_LM, CO_RECA_VM, CO_RECA_FT, CO_RECA_PMT, CO_RECA_LMT,
-  CO_RECA_ARM0, CO_RECA_ARM1, CO_RECA_ARM2, CO_RECA_WMT, CO_REC_NPERACT
-};
+/* Recorded channels per leg and sample, each defined once here: X(name, width, doc, value).  A row
+ * holds CO_REC_NSCALAR scalars, then CO_REC_NPERACT values per actuator.  `value` is the
+ * expression of component j (0 <= j < width) in terms of the leg's inputs `in` (co_legin), outputs
+ * `o` (co_legout), state `y`, actuator count `na` and, per actuator, its index `i`; record_row
+ * (co_simulate.c) writes them, and chainopt._core exports the table (name, offset, width, doc) as
+ * REC_SCALARS / REC_PER_ACT, from which python/chainopt/simulate.py reads every channel.  A new
+ * output is one line here (and its field of SimResult). */
+#define CO_REC_SCALARS(X)                                                                     \
+  X(theta, 1, "crank angle of the leg's own crank, 0 at its top dead centre [rad]", in->theta) \
+  X(omega, 1, "crank angular velocity [rad/s]", in->omega)                                     \
+  X(alpha, 1, "crank angular acceleration [rad/s^2]", in->alpha)                               \
+  X(power, 1, "power delivered to the crank by this foot [W]", o->crank_power)                 \
+  X(torque, 1, "crank torque of this foot [N m]", o->crank_torque)                             \
+  X(pedal_force, 2, "force of the foot on the pedal, world frame (x, y) [N]", o->pedal_force[j]) \
+  X(q, 3, "hip flexion, knee angle, ankle angle (gait2392 signs) [rad]", o->q[j])              \
+  X(qd, 3, "joint angular velocities [rad/s]", o->qd[j])                                       \
+  X(beta, 1, "foot angle in the pelvis frame [rad]", y[0])                                     \
+  X(betad, 1, "foot angular velocity [rad/s]", y[1])                                           \
+  X(passive, 3, "passive joint moments [N m]", o->passive[j])                                  \
+  X(mus, 3, "joint moments of the muscles [N m]", o->mus_moment[j])                            \
+  X(energy, 1, "kinetic + potential energy of the leg [J]", o->energy)                         \
+  X(wcrank, 1, "crank work integral [J]", y[2 + 2 * na])                                       \
+  X(wpass, 1, "passive joint work integral [J]", y[3 + 2 * na])                                \
+  X(knee_comp, 1, "tibiofemoral contact force along the shank, + compressive [N]",             \
+    o->knee_compression)                                                                       \
+  X(knee_shear, 1, "tibiofemoral contact force across the shank, + anterior on the tibia [N]", \
+    o->knee_shear)                                                                             \
+  X(knee_is, 2, "intersegmental force on the shank at the knee, tibia frame [N]",             \
+    o->knee_interseg[j])
+#define CO_REC_PER_ACT(X)                                                                     \
+  X(u, 1, "excitation", o->u[i])                                                               \
+  X(a, 1, "activation", o->a[i])                                                               \
+  X(lm, 1, "fiber length / optimal fiber length", o->lm[i])                                    \
+  X(vm, 1, "fiber velocity / vmax (shortening < 0)", o->vm[i])                                 \
+  X(ft, 1, "tendon force [N]", o->ft[i])                                                       \
+  X(pmt, 1, "musculotendon power delivered to the skeleton [W]", o->pmt[i])                    \
+  X(lmt, 1, "musculotendon length [m]", o->lmt[i])                                             \
+  X(arm, 3, "moment arms -dL/dq about hip, knee, ankle [m]", o->arm[i][j])                     \
+  X(wmt, 1, "musculotendon work integral [J]", y[4 + 2 * na + i])
+
+/* CO_REC_<name> / CO_RECA_<name>: the offset of each channel's first component */
+#define CO_REC_OFFSET_(name, width, doc, value) \
+  CO_REC_##name, CO_REC_##name##_last_ = CO_REC_##name + (width) - 1,
+#define CO_RECA_OFFSET_(name, width, doc, value) \
+  CO_RECA_##name, CO_RECA_##name##_last_ = CO_RECA_##name + (width) - 1,
+enum co_rec_scalar { CO_REC_SCALARS(CO_REC_OFFSET_) CO_REC_NSCALAR };
+enum co_rec_act { CO_REC_PER_ACT(CO_RECA_OFFSET_) CO_REC_NPERACT };
+#undef CO_REC_OFFSET_
+#undef CO_RECA_OFFSET_
 #define CO_REC_WIDTH(nact) (CO_REC_NSCALAR + CO_REC_NPERACT * (nact))
 
 typedef struct co_simresult {
