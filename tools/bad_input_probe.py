@@ -1576,10 +1576,11 @@ def _package_matches_tree():
     return True
 
 
-def _git(*args):
+def _git(*args, strip=True):
     try:
-        return subprocess.run(["git", *args], cwd=REPO, capture_output=True, text=True,
-                              timeout=10).stdout.strip()
+        out = subprocess.run(["git", *args], cwd=REPO, capture_output=True, text=True,
+                             timeout=10).stdout
+        return out.strip() if strip else out
     except (OSError, subprocess.SubprocessError):
         return ""
 
@@ -1618,7 +1619,8 @@ def main(argv=None) -> int:
     python = sys.executable
     commit = _git("rev-parse", "--short", "HEAD")
     modified = [ln[3:] for ln in _git("status", "--porcelain", "--untracked-files=no", "--",
-                                      "python", "src", "CMakeLists.txt").splitlines()]
+                                      "python", "csrc", "CMakeLists.txt",
+                                      strip=False).splitlines() if ln.strip()]
     dirty = bool(modified)
     match = _package_matches_tree()
     digest0 = _package_digest()
