@@ -568,7 +568,7 @@ static void record_row(const co_model *m, const co_legin *in, const double *y, c
 /* One leg; `ss` (NULL for a plain simulation) adds forward sensitivities, whose mean-power
  * gradient and counters go to sres (grad into sres->leg_grad[leg]). */
 static int simulate_leg(const co_model *m, const co_crank *crank, const co_simopts *opt, int leg,
-                        double left_phase, double *rec, co_simresult *res,
+                        double left_phase, int extra_half, double *rec, co_simresult *res,
                         const sens_setup *ss, co_sensresult *sres, char *err,
                         size_t errsz) {
   const int na = m->nact, ny = CO_LEG_NY(na);
@@ -728,16 +728,26 @@ static int simulate_leg(const co_model *m, const co_crank *crank, const co_simop
     }
   }
 
-  /* output times */
+  /* Output times.  Recording: every sample, k T / spc.  Otherwise the cycle boundaries: every
+   * one in steady mode, only the analysed cycle's two with a fixed count (as the paper's runs
+   * always did: CVODE's first step depends on the first output time).  At each boundary b the
+   * work integrals, the leg's energy and the crank-work sensitivities are kept; the analysed
+   * cycle is the difference of two consecutive boundaries. */
   const int spc = opt->samples_per_cycle;
-  const int nrec = spc > 0 ? opt->cycles * spc + 1 : 0;
+  const int steady = opt->cycles == 0;
+  const int nrec = spc > 0 ? co_rec_rows(opt) : 0;
   const int width = CO_REC_WIDTH(na);
-  const int k0 = spc > 0 ? (opt->cycles - 1) * spc : 0; /* sample index at the cycle start */
-  const int nout = spc > 0 ? nrec : 2;
-  double wstart[CO_MAX_ACT + 2] = {0};
-  double swstart[CO_NSENS] = {0};
-  for (int k = 0; k < nout; k++) {
-    const double tout = spc > 0 ? k * T / spc : (opt->cycles - 1 + k) * T;
+  const int b0 = (spc == 0 && !steady) ? opt->cycles - 1 : 0; /* first boundary output */
+  const int extra = (rec && spc > 0 && extra_half) ? spc / 2 : 0;
+  double wprev[CO_MAX_ACT + 2] = {0}, wcur[CO_MAX_ACT + 2] = {0};
+  double sprev[CO_NSENS] = {0}, scur[CO_NSENS] = {0};
+  double eprev = 0.0, pprev = NAN;
+  int have_prev = 0, b_end = -1;
+  for (int k = 0;; k++) {
+    const int b = spc > 0 ? k / spc : b0 + k;
+    const int at_boundary = spc > 0 ? (k % spc == 0) : 1;
+    if (b_end >= 0 && (spc == 0 || k > b_end * spc + extra)) break;
+    const double tout = spc > 0 ? k * T / spc : b * T;
     sunrealtype tret = 0.0;
     if (tout > 0.0) {
       flag = CVode(mem, tout, y, &tret, CV_NORMAL);
@@ -765,7 +775,7 @@ static int simulate_leg(const co_model *m, const co_crank *crank, const co_simop
         goto cleanup;
       }
     }
-    if (ss && tout > 0.0) {
+    if (ss && tout > 0.0 && at_boundary) {
       sunrealtype ts = 0.0;
       if (CVodeGetSens(mem, &ts, ySo)) {
         status = co_seterr(err, errsz, CO_ERR_CVODE, "%s leg: CVodeGetSens failed: %s",
@@ -784,27 +794,38 @@ static int simulate_leg(const co_model *m, const co_crank *crank, const co_simop
     res->warn_pennation += c->out.warn_pennation;
     res->warn_lm += c->out.warn_lm;
     if (rec && spc > 0) record_row(m, &ink, yv, &c->out, rec + ((size_t)leg * nrec + k) * width);
-    const int is_start = spc > 0 ? (k == k0) : (k == 0);
-    const int is_end = (k == nout - 1);
-    if (is_start) {
-      wstart[0] = yv[2 + 2 * na];
-      wstart[1] = yv[3 + 2 * na];
-      for (int i = 0; i < na; i++) wstart[2 + i] = yv[4 + 2 * na + i];
-      res->energy0[leg] = c->out.energy;
-      if (ss)
-        for (int p = 0; p < ss->ns; p++)
-          swstart[p] = tout > 0.0 ? NV_DATA_S(ySo[p])[2 + 2 * na] : 0.0;
+    if (!at_boundary || b_end >= 0) continue;
+    wcur[0] = yv[2 + 2 * na];
+    wcur[1] = yv[3 + 2 * na];
+    for (int i = 0; i < na; i++) wcur[2 + i] = yv[4 + 2 * na + i];
+    if (ss)
+      for (int p = 0; p < ss->ns; p++) scur[p] = tout > 0.0 ? NV_DATA_S(ySo[p])[2 + 2 * na] : 0.0;
+    if (have_prev) {
+      const double pb = (wcur[0] - wprev[0]) / T;
+      const int conv = isfinite(pprev) && fabs(pb - pprev) <= opt->cycle_tol * fabs(pb);
+      const int done = steady ? ((b >= opt->cycles_min && conv) || b >= opt->cycles_max)
+                              : (b >= opt->cycles);
+      if (done) {
+        b_end = b;
+        res->cycles[leg] = b;
+        res->steady[leg] = steady ? conv : 1;
+        res->crank_work[leg] = wcur[0] - wprev[0];
+        res->passive_work[leg] = wcur[1] - wprev[1];
+        for (int i = 0; i < na; i++) res->mt_work[leg][i] = wcur[2 + i] - wprev[2 + i];
+        res->energy0[leg] = eprev;
+        res->energy1[leg] = c->out.energy;
+        res->mean_power[leg] = res->crank_work[leg] / T;
+        if (ss) /* the period 60/rpm does not depend on the parameters */
+          for (int p = 0; p < ss->ns; p++) sres->leg_grad[leg][p] = (scur[p] - sprev[p]) / T;
+        if (spc == 0 || extra == 0) break;
+        continue;
+      }
+      pprev = pb;
     }
-    if (is_end) {
-      res->crank_work[leg] = yv[2 + 2 * na] - wstart[0];
-      res->passive_work[leg] = yv[3 + 2 * na] - wstart[1];
-      for (int i = 0; i < na; i++) res->mt_work[leg][i] = yv[4 + 2 * na + i] - wstart[2 + i];
-      res->energy1[leg] = c->out.energy;
-      res->mean_power[leg] = res->crank_work[leg] / T;
-      if (ss) /* the period 60/rpm does not depend on the parameters */
-        for (int p = 0; p < ss->ns; p++)
-          sres->leg_grad[leg][p] = (NV_DATA_S(ySo[p])[2 + 2 * na] - swstart[p]) / T;
-    }
+    memcpy(wprev, wcur, sizeof wprev);
+    memcpy(sprev, scur, sizeof sprev);
+    eprev = c->out.energy;
+    have_prev = 1;
   }
   {
     long v;
@@ -871,8 +892,18 @@ cleanup:
 static int check_simopts(const co_model *m, const co_simopts *opt, char *err, size_t errsz) {
   int st = co_model_check(m, err, errsz);
   if (st) return st;
-  if (opt->cycles < 1 || opt->cycles > 1000)
-    return co_seterr(err, errsz, CO_ERR_ARG, "cycles = %d must be in [1, 1000]", opt->cycles);
+  if (opt->cycles < 0 || opt->cycles > 1000)
+    return co_seterr(err, errsz, CO_ERR_ARG,
+                     "cycles = %d must be in [1, 1000], or 0 for steady cycles", opt->cycles);
+  if (opt->cycles == 0 &&
+      (opt->cycles_min < 2 || opt->cycles_max < opt->cycles_min || opt->cycles_max > 1000 ||
+       !(opt->cycle_tol > 0 && opt->cycle_tol < 1)))
+    return co_seterr(err, errsz, CO_ERR_ARG,
+                     "steady cycles need 2 <= cycles_min = %d <= cycles_max = %d <= 1000 and "
+                     "0 < cycle_tol = %g < 1",
+                     opt->cycles_min, opt->cycles_max, opt->cycle_tol);
+  if (opt->one_leg != 0 && opt->one_leg != 1)
+    return co_seterr(err, errsz, CO_ERR_ARG, "one_leg = %d must be 0 or 1", opt->one_leg);
   if (opt->samples_per_cycle < 0 || opt->samples_per_cycle > 100000)
     return co_seterr(err, errsz, CO_ERR_ARG, "samples_per_cycle = %d must be in [0, 100000]",
                      opt->samples_per_cycle);
@@ -896,6 +927,44 @@ static int check_simopts(const co_model *m, const co_simopts *opt, char *err, si
   return CO_OK;
 }
 
+int co_rec_rows(const co_simopts *opt) {
+  const int c = opt->cycles > 0 ? opt->cycles : opt->cycles_max;
+  return (c + (opt->one_leg ? 1 : 0)) * opt->samples_per_cycle + 1;
+}
+
+/* One leg stands for both where the motion of the left leg is the right leg's half a cycle
+ * later: a centrally symmetric ring (every superellipse of eq. 2: h(theta + pi) = h(theta), so
+ * theta(t + T/2) = theta(t) + pi and the crank speed repeats every half cycle) with the left
+ * excitation pattern half a cycle after the right (co_simulate).  A recorded series needs an
+ * even samples_per_cycle to shift by half a cycle. */
+static int one_leg_applies(const co_ring *ring, const co_simopts *opt) {
+  if (!opt->one_leg || ring->kind != CO_RING_SUPERELLIPSE) return 0;
+  return opt->samples_per_cycle % 2 == 0;
+}
+
+/* The left leg's analysed cycle and record from the right leg's: in the steady state the left
+ * leg at time t is in the right leg's state at t + T/2 (same crank angle theta + pi, same
+ * excitation phase), so its analysed cycle has the right one's works and energies, and its row
+ * k is the right leg's row k + spc/2 (recorded half a cycle beyond the right leg's own). */
+static void left_from_right(const co_model *m, const co_simopts *opt, co_simresult *res,
+                            double *rec) {
+  res->mean_power[1] = res->mean_power[0];
+  res->crank_work[1] = res->crank_work[0];
+  res->passive_work[1] = res->passive_work[0];
+  memcpy(res->mt_work[1], res->mt_work[0], sizeof res->mt_work[0]);
+  res->energy0[1] = res->energy0[0];
+  res->energy1[1] = res->energy1[0];
+  res->cycles[1] = res->cycles[0];
+  res->steady[1] = res->steady[0];
+  const int spc = opt->samples_per_cycle;
+  if (rec && spc > 0) {
+    const int nrec = co_rec_rows(opt), width = CO_REC_WIDTH(m->nact);
+    const int rows = res->cycles[0] * spc + 1;
+    memcpy(rec + (size_t)nrec * width, rec + (size_t)(spc / 2) * width,
+           sizeof(double) * (size_t)rows * (size_t)width);
+  }
+}
+
 int co_simulate(const co_model *m, const co_ring *ring, const co_simopts *opt, double *rec,
                 co_simresult *res, char *err, size_t errsz) {
   memset(res, 0, sizeof(*res));
@@ -917,8 +986,18 @@ int co_simulate(const co_model *m, const co_ring *ring, const co_simopts *opt, d
     const double left_phase = ring->kind == CO_RING_SUPERELLIPSE
                                   ? 0.5
                                   : co_crank_time_at(crank, CO_PI) / crank->period;
-    for (int leg = 0; leg < 2 && !st; leg++)
-      st = simulate_leg(m, crank, opt, leg, left_phase, rec, res, NULL, NULL, err, errsz);
+    const int one = one_leg_applies(ring, opt);
+    st = simulate_leg(m, crank, opt, 0, left_phase, one, rec, res, NULL, NULL, err, errsz);
+    if (!st && one) {
+      left_from_right(m, opt, res, rec);
+    } else if (!st) {
+      /* the left leg runs as many revolutions as the right one did (records of equal length);
+       * in steady mode its own test is reported in res->steady[1] */
+      co_simopts o1 = *opt;
+      if (o1.cycles == 0) o1.cycles_min = o1.cycles_max = res->cycles[0];
+      st = simulate_leg(m, crank, &o1, 1, left_phase, 0, rec, res, NULL, NULL, err, errsz);
+    }
+    res->legs_integrated = one ? 1 : 2;
   }
   free(crank);
   return st;
@@ -941,7 +1020,7 @@ typedef struct leg_job {
 
 static void *leg_job_run(void *arg) {
   leg_job *j = (leg_job *)arg;
-  j->status = simulate_leg(j->m, j->crank, j->opt, j->leg, j->left_phase, NULL, &j->res, j->ss,
+  j->status = simulate_leg(j->m, j->crank, j->opt, j->leg, j->left_phase, 0, NULL, &j->res, j->ss,
                            &j->sres, j->err, sizeof j->err);
   return NULL;
 }
@@ -965,6 +1044,8 @@ static void merge_leg(const leg_job *j, co_simresult *res, co_sensresult *sres) 
   res->nncfails[l] = r->nncfails[l];
   res->nrhs_jac[l] = r->nrhs_jac[l];
   res->workspace_bytes[l] = r->workspace_bytes[l];
+  res->cycles[l] = r->cycles[l];
+  res->steady[l] = r->steady[l];
   res->warn_pennation += r->warn_pennation;
   res->warn_lm += r->warn_lm;
   memcpy(sres->leg_grad[l], j->sres.leg_grad[l], sizeof sres->leg_grad[l]);
@@ -1091,15 +1172,25 @@ int co_simulate_sens(const co_model *m, const co_ring *ring, const co_simopts *o
       jobs[leg].leg = leg;
       jobs[leg].left_phase = left_phase;
     }
-    pthread_t th;
-    const int threaded = sopt->threads > 1 && !pthread_create(&th, NULL, leg_job_run, &jobs[1]);
-    leg_job_run(&jobs[0]);
-    if (threaded)
-      pthread_join(th, NULL);
-    else
-      leg_job_run(&jobs[1]);
-    for (int leg = 0; leg < 2; leg++) merge_leg(&jobs[leg], res, sres);
-    for (int leg = 0; leg < 2 && !st; leg++)
+    const int one = one_leg_applies(&base, &o);
+    if (one) {
+      leg_job_run(&jobs[0]);
+      merge_leg(&jobs[0], res, sres);
+      left_from_right(m, &o, res, NULL);
+      memcpy(sres->leg_grad[1], sres->leg_grad[0], sizeof sres->leg_grad[0]);
+    } else {
+      pthread_t th;
+      const int threaded =
+          sopt->threads > 1 && !pthread_create(&th, NULL, leg_job_run, &jobs[1]);
+      leg_job_run(&jobs[0]);
+      if (threaded)
+        pthread_join(th, NULL);
+      else
+        leg_job_run(&jobs[1]);
+      for (int leg = 0; leg < 2; leg++) merge_leg(&jobs[leg], res, sres);
+    }
+    res->legs_integrated = one ? 1 : 2;
+    for (int leg = 0; leg < (one ? 1 : 2) && !st; leg++)
       if (jobs[leg].status) {
         st = jobs[leg].status;
         res->fail_t = jobs[leg].res.fail_t;

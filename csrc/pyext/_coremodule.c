@@ -1122,7 +1122,7 @@ static PyObject *result_info(const co_simresult *r, int na) {
     for (int i = 0; i < na; i++) ((double *)PyArray_DATA(mtw))[leg * na + i] = r->mt_work[leg][i];
   return Py_BuildValue(
       "{s:d,s:(dd),s:(dd),s:(dd),s:N,s:(dd),s:(dd),s:(ll),s:(ll),s:(ll),s:(ll),s:(ll),s:(ll),"
-      "s:(ll),s:(ll),s:l,s:l,s:(ll),s:l}",
+      "s:(ll),s:(ll),s:l,s:l,s:(ll),s:l,s:(ii),s:(ii),s:i}",
       "period", r->period, "mean_power", r->mean_power[0], r->mean_power[1], "crank_work",
       r->crank_work[0], r->crank_work[1], "passive_work", r->passive_work[0], r->passive_work[1],
       "mt_work", mtw, "energy0", r->energy0[0], r->energy0[1], "energy1", r->energy1[0],
@@ -1131,7 +1131,9 @@ static PyObject *result_info(const co_simresult *r, int na) {
       r->nerrfails[0], r->nerrfails[1], "nniters", r->nniters[0], r->nniters[1], "nncfails",
       r->nncfails[0], r->nncfails[1], "nrhs_jac", r->nrhs_jac[0], r->nrhs_jac[1],
       "warn_pennation", r->warn_pennation, "warn_lm", r->warn_lm, "workspace_bytes",
-      r->workspace_bytes[0], r->workspace_bytes[1], "crank_table_bytes", r->crank_table_bytes);
+      r->workspace_bytes[0], r->workspace_bytes[1], "crank_table_bytes", r->crank_table_bytes,
+      "cycles", r->cycles[0], r->cycles[1], "steady", r->steady[0], r->steady[1],
+      "legs_integrated", r->legs_integrated);
 }
 
 /* raise the exception of a failed co_simulate / co_simulate_sens: ValueError for a bad argument,
@@ -1156,13 +1158,24 @@ static void raise_sim_error(int st, const char *err, const co_simresult *r) {
 }
 
 /* the options of one simulation from the parsed arguments of simulate / simulate_grad */
+/* steady=(cycles_min, cycles_max, cycle_tol) or None, and one_leg (0/1), into opt */
+static int parse_steady(PyObject *osteady, PyObject *oone, co_simopts *opt) {
+  if (osteady && osteady != Py_None &&
+      !PyArg_ParseTuple(osteady, "iid;steady must be (cycles_min, cycles_max, cycle_tol)",
+                        &opt->cycles_min, &opt->cycles_max, &opt->cycle_tol))
+    return -1;
+  return opt_int(oone, "one_leg", &opt->one_leg);
+}
+
 static int fill_simopts(co_simopts *opt, co_ring *ring, PyObject *oring, PyObject *oexc,
                         PyObject *orpm, PyObject *omode, PyObject *orun, int cycles, int nodes,
-                        double rtol, double atol, long max_steps, int spc, int linsolver) {
+                        double rtol, double atol, long max_steps, int spc, int linsolver,
+                        PyObject *osteady, PyObject *oone) {
   memset(opt, 0, sizeof *opt);
   if (parse_ring(oring, ring) || parse_exc(oexc, opt->exc) ||
       parse_double(orpm, "cadence_rpm", &opt->cadence_rpm) ||
-      parse_mode_run(omode, orun, &opt->mode, &opt->run_angle))
+      parse_mode_run(omode, orun, &opt->mode, &opt->run_angle) ||
+      parse_steady(osteady, oone, opt))
     return -1;
   opt->cycles = cycles;
   opt->nodes = nodes;
@@ -1178,16 +1191,17 @@ static PyObject *py_simulate(PyObject *self, PyObject *args, PyObject *kw) {
   (void)self;
   static char *kwlist[] = {"model", "ring", "exc", "cadence_rpm", "cycles", "mode", "run_angle",
                            "nodes", "rtol", "atol", "max_steps", "samples_per_cycle",
-                           "linsolver", NULL};
+                           "linsolver", "steady", "one_leg", NULL};
   PyObject *omodel, *oring, *oexc, *orpm, *omode = NULL, *orun = NULL, *ocycles = NULL,
                                                  *onodes = NULL, *ortol = NULL, *oatol = NULL,
-                                                 *osteps = NULL, *ospc = NULL, *olin = NULL;
+                                                 *osteps = NULL, *ospc = NULL, *olin = NULL,
+                                                 *osteady = NULL, *oone = NULL;
   int cycles = 4, nodes = CO_CRANK_NDEFAULT, spc = 100, linsolver = 0;
   double rtol = 1e-6, atol = 1e-6;
   long max_steps = 200000;
-  if (!PyArg_ParseTupleAndKeywords(args, kw, "OOOO|OOOOOOOOO", kwlist, &omodel, &oring, &oexc,
-                                   &orpm, &ocycles, &omode, &orun, &onodes, &ortol, &oatol,
-                                   &osteps, &ospc, &olin))
+  if (!PyArg_ParseTupleAndKeywords(args, kw, "OOOO|OOOOOOOOOOO", kwlist, &omodel, &oring,
+                                   &oexc, &orpm, &ocycles, &omode, &orun, &onodes, &ortol,
+                                   &oatol, &osteps, &ospc, &olin, &osteady, &oone))
     return NULL;
   if (check_model(omodel) || opt_int(ocycles, "cycles", &cycles) ||
       opt_int(onodes, "nodes", &nodes) || opt_double(ortol, "rtol", &rtol) ||
@@ -1197,14 +1211,18 @@ static PyObject *py_simulate(PyObject *self, PyObject *args, PyObject *kw) {
   co_simopts opt;
   co_ring ring;
   if (fill_simopts(&opt, &ring, oring, oexc, orpm, omode, orun, cycles, nodes, rtol, atol,
-                   max_steps, spc, linsolver))
+                   max_steps, spc, linsolver, osteady, oone))
     return NULL;
   const co_model *m = ((ModelObject *)omodel)->m;
   const int na = m->nact;
   PyArrayObject *rec = NULL;
   double *recp = NULL;
-  if (spc > 0 && cycles >= 1 && cycles <= 1000 && spc <= 100000) {
-    npy_intp dims[3] = {2, (npy_intp)cycles * spc + 1, CO_REC_WIDTH(na)};
+  const int ccount = cycles > 0 ? cycles : opt.cycles_max;
+  if (spc > 0 && cycles >= 0 && ccount >= 1 && ccount <= 1000 && spc <= 100000 &&
+      (opt.one_leg == 0 || opt.one_leg == 1)) {
+    /* rows for every revolution that may run (co_rec_rows); the used ones are
+     * info["cycles"][0] * spc + 1 */
+    npy_intp dims[3] = {2, (npy_intp)co_rec_rows(&opt), CO_REC_WIDTH(na)};
     rec = (PyArrayObject *)PyArray_ZEROS(3, dims, NPY_DOUBLE, 0);
     if (!rec) return NULL;
     recp = PyArray_DATA(rec);
@@ -1245,21 +1263,23 @@ static PyObject *py_simulate_grad(PyObject *self, PyObject *args, PyObject *kw) 
   static char *kwlist[] = {"model",     "ring",     "exc",       "cadence_rpm", "cycles",
                            "mode",      "run_angle", "nodes",    "rtol",        "atol",
                            "max_steps", "perimeter", "exc_grad", "ring_grad",   "errcon",
-                           "central",   "ring_step", "threads",  NULL};
-  PyObject *omodel, *oring, *oexc, *orpm, *omode = NULL, *orun = NULL;
+                           "central",   "ring_step", "threads",  "steady",      "one_leg",
+                           NULL};
+  PyObject *omodel, *oring, *oexc, *orpm, *omode = NULL, *orun = NULL, *osteady = NULL,
+                                                 *oone = NULL;
   int cycles = 4, nodes = CO_CRANK_NDEFAULT, exc_grad = 1, ring_grad = 1, errcon = 0,
       central = 0, threads = 1;
   double rtol = 1e-6, atol = 1e-6, perimeter = 0.0, ring_step = 0.0;
   long max_steps = 200000;
-  if (!PyArg_ParseTupleAndKeywords(args, kw, "O!OOO|iOOiddldppppdi", kwlist, &ModelType,
+  if (!PyArg_ParseTupleAndKeywords(args, kw, "O!OOO|iOOiddldppppdiOO", kwlist, &ModelType,
                                    &omodel, &oring, &oexc, &orpm, &cycles, &omode, &orun, &nodes,
                                    &rtol, &atol, &max_steps, &perimeter, &exc_grad, &ring_grad,
-                                   &errcon, &central, &ring_step, &threads))
+                                   &errcon, &central, &ring_step, &threads, &osteady, &oone))
     return NULL;
   co_simopts opt;
   co_ring ring;
   if (fill_simopts(&opt, &ring, oring, oexc, orpm, omode, orun, cycles, nodes, rtol, atol,
-                   max_steps, 0, CO_LS_ARROW))
+                   max_steps, 0, CO_LS_ARROW, osteady, oone))
     return NULL;
   co_sensopts so = {exc_grad, ring_grad, perimeter, errcon, central, ring_step, threads};
   const co_model *m = ((ModelObject *)omodel)->m;
@@ -1317,16 +1337,17 @@ static PyObject *py_simulate_batch(PyObject *self, PyObject *args, PyObject *kw)
   (void)self;
   static char *kwlist[] = {"model", "rings", "excs",     "cadence_rpm", "threads",
                            "cycles", "mode",  "run_angle", "nodes",      "rtol",
-                           "atol",  "max_steps", "residual", NULL};
+                           "atol",  "max_steps", "residual", "steady", "one_leg", NULL};
   PyObject *omodel, *orings, *oexcs, *orpm, *omode = NULL, *orun = NULL, *othreads = NULL,
                                                    *ocycles = NULL, *onodes = NULL, *ortol = NULL,
-                                                   *oatol = NULL, *osteps = NULL;
+                                                   *oatol = NULL, *osteps = NULL,
+                                                   *osteady = NULL, *oone = NULL;
   int threads = 1, cycles = 4, nodes = CO_CRANK_NDEFAULT, want_resid = 0;
   double rtol = 1e-6, atol = 1e-6;
   long max_steps = 200000;
-  if (!PyArg_ParseTupleAndKeywords(args, kw, "OOOO|OOOOOOOOp", kwlist, &omodel, &orings,
+  if (!PyArg_ParseTupleAndKeywords(args, kw, "OOOO|OOOOOOOOpOO", kwlist, &omodel, &orings,
                                    &oexcs, &orpm, &othreads, &ocycles, &omode, &orun, &onodes,
-                                   &ortol, &oatol, &osteps, &want_resid))
+                                   &ortol, &oatol, &osteps, &want_resid, &osteady, &oone))
     return NULL;
   if (check_model(omodel) || opt_int(othreads, "threads", &threads) ||
       opt_int(ocycles, "cycles", &cycles) || opt_int(onodes, "nodes", &nodes) ||
@@ -1336,7 +1357,8 @@ static PyObject *py_simulate_batch(PyObject *self, PyObject *args, PyObject *kw)
   co_simopts opt;
   memset(&opt, 0, sizeof opt);
   if (parse_double(orpm, "cadence_rpm", &opt.cadence_rpm) ||
-      parse_mode_run(omode, orun, &opt.mode, &opt.run_angle))
+      parse_mode_run(omode, orun, &opt.mode, &opt.run_angle) ||
+      parse_steady(osteady, oone, &opt))
     return NULL;
   opt.cycles = cycles;
   opt.nodes = nodes;

@@ -431,12 +431,27 @@ def _check_done(d, name, n, lower, upper) -> None:
         need_real(d["verified_power"], f"{name}.verified_power", nan=True)
 
 
-def check_run_entry(entry, *, n=None, lower=None, upper=None, method=None) -> None:
+def check_run_entry(entry, *, n=None, lower=None, upper=None, method=None,
+                    max_evals=None) -> None:
     """Validate a :class:`RunCheckpoint` entry (chainopt.optimize's state): its keys, the
-    objective's counters, the NLopt log, the result; raises :class:`Invalid`.  The annealing
-    state inside ``"sa"`` is checked by anneal() when it loads it (it knows the chains and the
-    schedule)."""
+    objective's counters (never more evaluations than the run's ``max_evals``), the NLopt log,
+    the result; raises :class:`Invalid`.  The annealing state inside ``"sa"`` is checked by
+    anneal() when it loads it (it knows the chains and the schedule)."""
     need_keys(entry, "the entry", (), ("sa", "nlopt", "done", "wall_time"))
+    if isinstance(max_evals, int):
+        for part, obj_key in (("sa", "objective"), ("nlopt", "start"), ("done", None)):
+            d = entry.get(part)
+            d = d.get(obj_key) if isinstance(d, dict) and obj_key else d
+            v = d.get("nfev") if isinstance(d, dict) else None
+            if isinstance(v, int) and not isinstance(v, bool) and v > max_evals:
+                where = f"{part}.{obj_key}.nfev" if obj_key else f"{part}.nfev"
+                raise Invalid(f"{where} = {v} is more than the run's max_evals = {max_evals}")
+        nl = entry.get("nlopt")
+        if isinstance(nl, dict) and isinstance(nl.get("evals"), list) \
+                and isinstance(nl.get("start"), dict) and isinstance(nl["start"].get("nfev"), int) \
+                and nl["start"]["nfev"] + len(nl["evals"]) > max_evals:
+            raise Invalid(f"nlopt logs {len(nl['evals'])} evaluations after "
+                          f"{nl['start']['nfev']}, more than the run's max_evals = {max_evals}")
     if "wall_time" in entry:
         need_real(entry["wall_time"], "wall_time", lo=0.0)
     if "done" in entry:
@@ -831,7 +846,9 @@ class RunCheckpoint(CheckpointFile):
                     check_run_entry(self.saved, n=getattr(space, "n", None),
                                     lower=getattr(space, "lower", None),
                                     upper=getattr(space, "upper", None),
-                                    method=method if isinstance(method, str) else None)
+                                    method=method if isinstance(method, str) else None,
+                                    max_evals=settings.get("max_evals")
+                                    if isinstance(settings, dict) else None)
                 except Invalid as exc:
                     raise self.invalid(str(exc)) from None
         except BaseException:

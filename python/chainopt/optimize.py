@@ -424,7 +424,7 @@ def gradient(rider: Rider, cadence_rpm: float, x, ring="free", *, rtol: float = 
     threads = V.integer("threads", threads, lo=1, hi=2)
     max_steps = V.integer("max_steps", max_steps, lo=10)
     space = DesignSpace(ring=ring)
-    p, g, resid = _gradient(rider, space, cadence_rpm, np.asarray(x, float), rtol=rtol,
+    p, g, resid = _gradient(rider, space, cadence_rpm, space.check(x), rtol=rtol,
                             atol=atol, cycles=cycles, mode=mode, threads=threads,
                             max_steps=max_steps)
     if resid > ENERGY_RESIDUAL_MAX:
@@ -513,6 +513,8 @@ def _multistart(alg, obj, space, x0, budget, seed, hist, ms_options):
         raise ValueError(f"unknown ms_options {sorted(unknown)}; known: {sorted(MULTISTART)}")
     k = V.integer("ms_options['starts']", opts["starts"], lo=1)
     screen = V.real("ms_options['screen']", opts["screen"], lo=0, lo_open=True, hi=1.0)
+    if opts["spread"] is not None:
+        opts["spread"] = V.real("ms_options['spread']", opts["spread"], lo=0, lo_open=True)
     rng = np.random.default_rng(seed)
     lo, hi = space.lower, space.upper
     per = budget if k == 1 else max(2, int(budget * screen) // k)
@@ -808,6 +810,8 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str =
     checkpoint_every = V.real("checkpoint_every", checkpoint_every, lo=0.0)
     if checkpoint is not None and not isinstance(checkpoint, (str, os.PathLike)):
         raise TypeError(f"checkpoint must be a file path or None, got {checkpoint!r}")
+    if checkpoint is not None and not os.fspath(checkpoint).strip():
+        raise ValueError(f"checkpoint must name a file, got {checkpoint!r}")
     if not isinstance(resume, (bool, np.bool_)):
         raise TypeError(f"resume must be True or False, got {resume!r}")
     if resume and checkpoint is None:

@@ -26,7 +26,7 @@ import numpy as np
 
 from . import _core
 from . import _validate as V
-from .chainring import RADIUS_MODES, Chainring
+from .chainring import RADIUS_MODES, Chainring, _angle_deg
 from .errors import ChainoptError, ChainoptWarning, IntegrationError, ModelError  # noqa: F401
 from .excitation import Excitation
 from .rider import Rider
@@ -193,6 +193,21 @@ class SimResult:
 
 LINEAR_SOLVERS = {"arrow": 0, "dense": 1}
 
+#: ``cycles="steady"``: (fewest, most revolutions, tolerance): revolutions are integrated until
+#: the mean powers of the last two agree to ``tolerance`` of the last, |P_k - P_(k-1)| <=
+#: tol |P_k|, and the last is analysed.  Measured (circular and Rankin & Neptune rings at
+#: 60/90/120 rpm, default excitation, one leg, against 6 revolutions at rtol 1e-9): at rtol 1e-5
+#: a tolerance of 1e-4 stops after 3-4 revolutions within 4.7e-5 of the reference; 2e-5 is
+#: below the revolution-to-revolution scatter of the integration at rtol 1e-5 and runs to the
+#: cap at 90 rpm, while at rtol 1e-6 it stops after 3-5 within 1.8e-5.
+STEADY_CYCLES = (2, 8, 1e-4)
+#: ``legs``: "both" integrates both legs; "auto" integrates the right leg only where the left
+#: leg's motion is the right one's half a cycle later (a superellipse ring, centrally symmetric,
+#: with the left excitation half a cycle after the right) and takes the left leg from it; both
+#: otherwise.  One leg takes half the time; the left leg's analysed cycle then equals the right
+#: one's, where integrating it gives a value within 1.3e-6 (recorded series, rtol 1e-8, 4 cycles).
+LEGS = ("both", "auto")
+
 #: largest CVODE rtol and atol the API accepts (simulate, gradient, optimize, studies).  Measured
 #: (``tools/accuracy_scan.py`` and the six cases of ``bench/bench_tolerance.py``: circular and
 #: Rankin & Neptune rings at 60/90/120 rpm against rtol 1e-9): at rtol = atol = 1e-4 the mean
@@ -233,15 +248,21 @@ def simulate(rider: Rider, ring: Chainring, excitation: Excitation | None = None
              cadence_rpm: float = 90.0, cycles: int = 4, *, mode: str = "chainline",
              rtol: float = 1e-5, atol: float = 1e-5, samples_per_cycle: int = 100,
              max_steps: int = 200000, linear_solver: str = "arrow", nodes: int = 512,
-             run_angle_deg: float = 0.0, record: bool = True) -> SimResult:
+             run_angle_deg: float = 0.0, record: bool = True, legs: str = "both",
+             steady=STEADY_CYCLES) -> SimResult:
     """Simulate ``cycles`` crank revolutions of both legs and analyse the last one.
 
     ``rider``: :class:`Rider`; ``ring``: :class:`Chainring` of either kind; ``excitation``:
-    :class:`Excitation` (default pattern if None); ``cadence_rpm`` mean cadence; ``mode``
+    :class:`Excitation` (default pattern if None); ``cadence_rpm`` mean cadence; ``cycles``: a
+    number of revolutions (the paper's 4 by default), or ``"steady"``: until the mean power has
+    settled (``steady`` = (fewest, most, tolerance), :data:`STEADY_CYCLES`; the count that ran
+    is ``SimResult.cycles``); ``legs``: ``"both"`` (default) or ``"auto"`` (one leg where the
+    symmetry holds, :data:`LEGS`; ``stats["legs_integrated"]`` says which); ``mode``
     effective-radius definition ('chainline' or 'paper'); ``rtol``, ``atol`` CVODE tolerances
     (atol on angles [rad], activations and normalized fiber lengths; x10 on rates, x1000 on work
-    integrals [J]), each at most :data:`RTOL_MAX` / :data:`ATOL_MAX` = 1e-4; ``linear_solver`` 'arrow' (structured, default) or 'dense' (SUNDIALS dense
-    with difference-quotient Jacobian, a reference); ``record=False`` skips the time series.
+    integrals [J]), each at most :data:`RTOL_MAX` / :data:`ATOL_MAX` = 1e-4; ``linear_solver``
+    'arrow' (structured, default) or 'dense' (SUNDIALS dense with difference-quotient Jacobian,
+    a reference); ``record=False`` skips the time series.
 
     Raises :class:`IntegrationError` if CVODE fails (with time and crank angle),
     :class:`ModelError` for what the model cannot do (e.g. a seating the leg cannot reach) and
@@ -259,20 +280,32 @@ def simulate(rider: Rider, ring: Chainring, excitation: Excitation | None = None
         raise TypeError(f"excitation must be a chainopt.Excitation, got "
                         f"{type(excitation).__name__}")
     cadence_rpm = V.real("cadence_rpm", cadence_rpm, lo=0, lo_open=True, hi=400.0)
-    cycles = V.integer("cycles", cycles, lo=1, hi=1000)
+    if isinstance(cycles, str):
+        V.choice("cycles", cycles, ("steady",))
+        cmin, cmax, ctol = steady
+        cmin = V.integer("steady[0] (fewest cycles)", cmin, lo=2, hi=1000)
+        cmax = V.integer("steady[1] (most cycles)", cmax, lo=cmin, hi=1000)
+        ctol = V.real("steady[2] (tolerance)", ctol, lo=0, lo_open=True, hi=1, hi_open=True)
+        ccode, steady_arg = 0, (cmin, cmax, ctol)
+    else:
+        ccode = cycles = V.integer("cycles", cycles, lo=1, hi=1000)
+        steady_arg = None
+    V.choice("legs", legs, LEGS)
     mode = ring.check_mode(V.choice("mode", mode, RADIUS_MODES))
     rtol, atol = check_tolerances(rtol, atol)
     samples_per_cycle = V.integer("samples_per_cycle", samples_per_cycle, lo=1, hi=100000)
     max_steps = V.integer("max_steps", max_steps, lo=10)
     V.choice("linear_solver", linear_solver, tuple(LINEAR_SOLVERS))
     nodes = V.integer("nodes", nodes, lo=16, hi=8192)
-    run = math.radians(V.real("run_angle_deg", run_angle_deg))
+    run = math.radians(_angle_deg("run_angle_deg", run_angle_deg))  # periodic, exactly reduced
     V.boolean("record", record)
     spc = samples_per_cycle if record else 0
     t0 = time.perf_counter()
     try:
         info, rec = _core.simulate(rider.core, ring.params, excitation.vector, cadence_rpm,
-                                   cycles=cycles, mode=mode, run_angle=run, nodes=nodes,
+                                   cycles=ccode, steady=steady_arg,
+                                   one_leg=int(legs == "auto"), mode=mode, run_angle=run,
+                                   nodes=nodes,
                                    rtol=rtol, atol=atol, max_steps=max_steps,
                                    samples_per_cycle=spc,
                                    linsolver=LINEAR_SOLVERS[linear_solver])
@@ -302,10 +335,20 @@ def simulate(rider: Rider, ring: Chainring, excitation: Excitation | None = None
                                   "nncfails", "nrhs_jac", "workspace_bytes",
                                   "crank_table_bytes")}
     stats["wall_time"] = wall
+    stats["cycles"] = tuple(info["cycles"])
+    stats["steady"] = tuple(bool(v) for v in info["steady"])
+    stats["legs_integrated"] = info["legs_integrated"]
+    if ccode == 0 and not all(stats["steady"]):
+        warnings.warn(f"the mean crank power did not settle to {steady_arg[2]:g} within "
+                      f"{steady_arg[1]} revolutions (cycles='steady'); the last is analysed",
+                      ChainoptWarning, stacklevel=2)
+    cycles = int(info["cycles"][0])
     na = rider.core.nact
     T = info["period"]
     if rec is None:
         rec = np.zeros((2, 0, NS + NA * na))
+    else:
+        rec = rec[:, :cycles * spc + 1]  # the rows of the revolutions that ran
     n = rec.shape[1]
     tt = np.arange(n) * T / max(spc, 1)
     tl = lambda a: np.moveaxis(a, 0, 1)  # (2, n, ...) -> (n, 2, ...)  # noqa: E731

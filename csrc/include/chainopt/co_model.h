@@ -243,7 +243,21 @@ typedef struct co_simopts {
   int samples_per_cycle;        /* recorded samples per revolution (0: no time series) */
   int linsolver;                /* enum co_linsolver */
   double exc[CO_NEXC];          /* excitation parameters, eq. (1) */
+  /* Steady cycles (cycles == 0): revolutions are integrated until the mean power of the last
+   * two differs by at most cycle_tol of the last, |P_k - P_(k-1)| <= cycle_tol |P_k|, with at
+   * least cycles_min (>= 2) and at most cycles_max of them; the last one is analysed. */
+  int cycles_min, cycles_max;
+  double cycle_tol;
+  /* 1: where the symmetry holds (a superellipse ring, centrally symmetric, and the left
+   * excitation half a cycle after the right), integrate the right leg only and take the left
+   * leg's analysed cycle, and its recorded series, from the right leg half a cycle later */
+  int one_leg;
 } co_simopts;
+
+/* Rows per leg of a simulation's record: cycles x samples_per_cycle + 1, with cycles_max in
+ * place of cycles in steady mode and one cycle more where one_leg is set (the right leg runs
+ * half a cycle longer to give the left leg's series). */
+int co_rec_rows(const co_simopts *opt);
 
 /* Recorded channels per leg and sample, each defined once here: X(name, width, doc, value).  A row
  * holds CO_REC_NSCALAR scalars, then CO_REC_NPERACT values per actuator.  `value` is the
@@ -313,6 +327,9 @@ typedef struct co_simresult {
   long workspace_bytes[2];
   long crank_table_bytes;
   double fail_t, fail_theta;       /* where a failure happened */
+  int cycles[2];                   /* revolutions integrated per leg (the last is analysed) */
+  int steady[2];                   /* 1 if the steady-cycle test held (always 1 when fixed) */
+  int legs_integrated;             /* 2, or 1 when the left leg was taken from the right */
 } co_simresult;
 
 /* Simulate both legs.  `rec` (may be NULL) receives 2 x nrec x CO_REC_WIDTH(nact) doubles, with

@@ -1,0 +1,77 @@
+"""Steady cycles (``cycles="steady"``) and one leg where the symmetry holds (``legs="auto"``):
+the C core's options against the paper's fixed four revolutions of both legs."""
+
+import numpy as np
+import pytest
+
+import chainopt
+from chainopt import Chainring, paper_optimum, rings, simulate
+
+import golden
+
+
+@pytest.fixture(scope="module")
+def rider():
+    return chainopt.Rider.default()
+
+
+@pytest.mark.parametrize("ring", [Chainring.circular(), paper_optimum(90)],
+                         ids=["circle", "oval"])
+def test_one_leg_equals_both_on_a_symmetric_ring(rider, ring):
+    """The left leg half a cycle later: the power and the recorded left leg of the one-leg run
+    against the two-leg run at rtol 1e-8.  Measured here: recorded channels within 1.3e-6 of
+    each channel's range, power within 1e-6; the bounds are ten times those."""
+    kw = dict(cadence_rpm=90, rtol=1e-8, atol=1e-8, samples_per_cycle=100)
+    both = simulate(rider, ring, **kw)
+    one = simulate(rider, ring, legs="auto", **kw)
+    assert both.stats["legs_integrated"] == 2 and one.stats["legs_integrated"] == 1
+    assert one.mean_crank_power == pytest.approx(both.mean_crank_power, rel=1e-5)
+    assert one.leg_mean_power[0] == one.leg_mean_power[1]
+    assert one.stats["nsteps"][1] == 0  # the left leg was not integrated
+    c = one.cycle()
+    for name in ("joint_angles", "activation", "tendon_force", "leg_crank_power"):
+        a, b = getattr(one, name)[c][:, 1], getattr(both, name)[c][:, 1]
+        assert np.abs(a - b).max() <= 1.3e-5 * np.abs(b).max(), name
+    assert one.time.shape == both.time.shape
+
+
+def test_a_general_ring_integrates_both_legs(rider):
+    r = simulate(rider, rings.get("osymetric"), cadence_rpm=90, cycles=1, legs="auto",
+                 record=False)
+    assert r.stats["legs_integrated"] == 2
+
+
+@pytest.mark.parametrize("rpm", [60, 90, 120])
+def test_steady_cycles_settle_and_agree(rider, rpm):
+    """cycles='steady' stops once two revolutions agree to the tolerance, reports the count,
+    and its power agrees with six revolutions at rtol 1e-9 (the golden reference for the
+    paper's 4 differs from 6 by the transient: both within ten times the measured 4.7e-5)."""
+    ring = paper_optimum(90)
+    ref = simulate(rider, ring, cadence_rpm=rpm, cycles=6, rtol=1e-9, atol=1e-9,
+                   record=False, legs="auto").mean_crank_power
+    r = simulate(rider, ring, cadence_rpm=rpm, cycles="steady", legs="auto", record=False)
+    assert 2 <= r.cycles <= 8 and all(r.stats["steady"])
+    assert r.mean_crank_power == pytest.approx(ref, rel=5e-4)
+    rec = simulate(rider, ring, cadence_rpm=rpm, cycles="steady", legs="auto",
+                   samples_per_cycle=20)
+    assert rec.time.size == rec.cycles * 20 + 1
+
+
+def test_steady_settings_are_checked(rider):
+    with pytest.raises(ValueError, match="steady"):
+        simulate(rider, Chainring.circular(), cycles="steady", steady=(1, 8, 1e-4))
+    with pytest.raises(ValueError, match="cycles"):
+        simulate(rider, Chainring.circular(), cycles="forever")
+    with pytest.warns(chainopt.ChainoptWarning, match="did not settle"):
+        simulate(rider, Chainring.circular(), cycles="steady", steady=(2, 2, 1e-12),
+                 record=False)
+
+
+def test_the_fixed_default_is_unchanged(rider):
+    """cycles=4 with both legs stays the paper's path: the golden reference within ten times
+    its measured error at rtol 1e-8."""
+    r = simulate(rider, Chainring.circular(), cadence_rpm=90, rtol=1e-8, atol=1e-8,
+                 record=False)
+    assert r.cycles == 4 and r.stats["cycles"] == (4, 4)
+    assert r.mean_crank_power == pytest.approx(golden.power("circular_90"),
+                                               rel=golden.power_rel_tol(1e-8))
