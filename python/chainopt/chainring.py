@@ -71,13 +71,16 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 import os
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
 from . import _core
 from . import _validate as V
+from .errors import ModelError
 
 #: Bicycle chain pitch, 1/2 inch [m].
 CHAIN_PITCH = 0.0127
@@ -188,6 +191,20 @@ def _sniff_delimiter(path, skiprows: int = 0):
     return None
 
 
+def _first_data_line(path, skiprows: int = 0):
+    """The first data line of a text file (after ``skiprows`` lines, blank lines and ``#``
+    comments stripped), or None."""
+    try:
+        with open(path, encoding="utf-8", errors="replace") as fh:
+            for i, line in enumerate(fh):
+                data = line.split("#", 1)[0].strip()
+                if i >= skiprows and data:
+                    return data
+    except OSError:
+        return None
+    return None
+
+
 def _convex_hull(p: np.ndarray) -> np.ndarray:
     """Counterclockwise convex hull of points (n, 2) (Andrew's monotone chain)."""
     pts = np.unique(p, axis=0)
@@ -235,6 +252,22 @@ ANGLE_MAX_DEG = 1e9
 #: multiple of 2 pi cannot be removed exactly in radians, so phi is kept as given but bounded
 #: (float spacing <= 3.7e-9 rad there).
 ANGLE_MAX_RAD = math.radians(ANGLE_MAX_DEG)
+#: Cadences [rpm] the crank kinematics accept (crank_kinematics, crank_motion, crank_time,
+#: summary): above 0 and at most CADENCE_MAX_RPM, the bound of :func:`chainopt.simulate`; at
+#: least CADENCE_MIN_RPM (one revolution in 1000 min), below which nothing is pedaling and
+#: the times and accelerations reach the ends of the float range (at 1e-308 rpm the period
+#: overflows, at 1e308 it underflows to 0).
+CADENCE_MIN_RPM = 1e-3
+CADENCE_MAX_RPM = 400.0
+
+
+def _cadence(value) -> float:
+    """``cadence_rpm`` of the kinematics: a finite real in [CADENCE_MIN_RPM, CADENCE_MAX_RPM]."""
+    v = V.real("cadence_rpm", value, lo=0, lo_open=True, hi=CADENCE_MAX_RPM)
+    if v < CADENCE_MIN_RPM:
+        raise ValueError(f"cadence_rpm must be >= CADENCE_MIN_RPM = {CADENCE_MIN_RPM:g} rpm, got "
+                         f"{value!r}")
+    return v
 
 
 def _angle_deg(name: str, value) -> float:
@@ -595,13 +628,46 @@ class Chainring:
         starts a comment.  ``delimiter`` None (default) detects it: a comma if the first data
         line has one (CSV, e.g. what ``chainopt export ring.csv`` writes), else whitespace
         (an open file is not sniffed: whitespace).  Other keywords as :meth:`from_points`."""
-        if delimiter is None and isinstance(path, (str, os.PathLike)):
+        named = isinstance(path, (str, os.PathLike))
+        if delimiter is None and named:
             delimiter = _sniff_delimiter(path, skiprows)
-        data = np.loadtxt(path, delimiter=delimiter, skiprows=skiprows, comments="#", ndmin=2)
+        expected = ("expected two columns of numbers, (x, y) or (angle, radius), separated by "
+                    "commas or whitespace, '#' starting a comment")
+        try:
+            with warnings.catch_warnings():  # an empty file: the message below says so
+                warnings.simplefilter("ignore", UserWarning)
+                data = np.loadtxt(path, delimiter=delimiter, skiprows=skiprows, comments="#",
+                                  ndmin=2, encoding="utf-8")
+        except UnicodeDecodeError as exc:
+            raise ValueError(f"{path}: not a text file (byte {exc.start} is not UTF-8); "
+                             f"{expected}") from None
+        except ValueError as exc:
+            msg = " ".join(str(exc).split())
+            hint = ""
+            if named:
+                first = _first_data_line(path, skiprows)
+                if first is not None and ";" in first:
+                    hint = " (the file is semicolon-separated: pass delimiter=';')"
+                elif first is not None and not any(ch.isdigit() for ch in first):
+                    hint = (f" (its first line {first[:40]!r} is not numbers: mark a header "
+                            "line with '#', or pass skiprows=1)")
+            raise ValueError(f"{path}: not a table of numbers: {msg}{hint}; {expected}") \
+                from None
+        if data.size == 0:
+            raise ValueError(f"{path}: holds no points; {expected}")
         if data.shape[1] < 2:
             raise ValueError(f"{path}: need two columns, got shape {data.shape}")
+        if not np.all(np.isfinite(data[:, :2])):
+            i = int(np.flatnonzero(~np.all(np.isfinite(data[:, :2]), axis=1))[0])
+            raise ValueError(f"{path}: row {i + 1} of the data is not finite: "
+                             f"{data[i, :2].tolist()}")
         kw.setdefault("name", str(path).replace("\\", "/").rsplit("/", 1)[-1])
-        return cls.from_points(data[:, :2], polar=polar, unit=unit, **kw)
+        try:
+            return cls.from_points(data[:, :2], polar=polar, unit=unit, **kw)
+        except ValueError as exc:
+            if type(exc) not in (ValueError, ModelError) or not named:
+                raise
+            raise type(exc)(f"{path}: {exc}") from None
 
     def to_fourier(self, harmonics: int = HARMONICS_MAX, *, taper: bool = False,
                    samples: int = 8192) -> "Chainring":
@@ -809,7 +875,7 @@ class Chainring:
         interpolated radius table (``nodes`` per revolution, cubic Hermite with exact slopes)
         that the simulation uses; ``time`` is its exact integral.
         """
-        cadence_rpm = V.real("cadence_rpm", cadence_rpm, lo=0, lo_open=True)
+        cadence_rpm = _cadence(cadence_rpm)
         n = V.integer("n", n, lo=2)
         mode = self.check_mode(mode)
         nodes = V.integer("nodes", nodes, lo=16, hi=8192)
@@ -828,21 +894,27 @@ class Chainring:
                      theta0_deg: float = 0.0, nodes: int = 512, run_angle_deg: float = 0.0):
         """Crank angle [rad, unwrapped], angular velocity [rad/s] and acceleration [rad/s^2] at
         time(s) ``t`` [s], starting at ``theta0_deg`` at t = 0: theta(t) of the simulation."""
-        cadence_rpm = V.real("cadence_rpm", cadence_rpm, lo=0, lo_open=True)
+        cadence_rpm = _cadence(cadence_rpm)
         mode = self.check_mode(mode)
         nodes = V.integer("nodes", nodes, lo=16, hi=8192)
         run = math.radians(_angle_deg("run_angle_deg", run_angle_deg))
-        th0 = math.radians(V.real("theta0_deg", theta0_deg))
+        # theta0_deg is an angle (bounded by ANGLE_MAX_DEG): the motion is computed from its
+        # exact reduction modulo 360 and the whole turns are added back to the unwrapped theta
+        th0_deg = _angle_deg("theta0_deg", theta0_deg)
+        turns = math.radians(V.real("theta0_deg", theta0_deg) - th0_deg)  # 2 pi k (exact k)
         tt = V.real_array("t", t)
         th, w, al = _core.crank_motion(self.params, cadence_rpm, tt.ravel(), mode=mode,
-                                       run_angle=run, nodes=nodes, theta0=th0)
+                                       run_angle=run, nodes=nodes,
+                                       theta0=math.radians(th0_deg))
+        if turns:
+            th = th + turns
         shp = tt.shape
         return th.reshape(shp), w.reshape(shp), al.reshape(shp)
 
     def crank_time(self, theta, cadence_rpm: float, mode: str = "chainline", *,
                    nodes: int = 512, run_angle_deg: float = 0.0):
         """Time [s] the crank needs to turn from crank angle 0 to (unwrapped) ``theta`` [rad]."""
-        cadence_rpm = V.real("cadence_rpm", cadence_rpm, lo=0, lo_open=True)
+        cadence_rpm = _cadence(cadence_rpm)
         mode = self.check_mode(mode)
         nodes = V.integer("nodes", nodes, lo=16, hi=8192)
         run = math.radians(_angle_deg("run_angle_deg", run_angle_deg))
@@ -903,6 +975,9 @@ def paper_optimum(cadence_rpm: int) -> Chainring:
     from the crank arm).  The paper reports the optimal shapes as "elliptical" and gives no
     exponents, so n1 = n2 = 1."""
     table = {60: (1.35, 84.9), 90: (1.29, 91.8), 120: (1.24, 91.9)}
+    if isinstance(cadence_rpm, bool) or not isinstance(cadence_rpm, numbers.Real):
+        raise TypeError(f"cadence_rpm must be one of 60, 90, 120 (the paper's), got "
+                        f"{cadence_rpm!r} ({type(cadence_rpm).__name__})")
     if cadence_rpm not in table:
         raise ValueError(f"cadence_rpm must be one of 60, 90, 120 (the paper's), got "
                          f"{cadence_rpm!r}")

@@ -243,19 +243,60 @@ def _rider_from_args(args):
     return Rider.from_osim(path)
 
 
+def _read_json_input(option: str, path: str):
+    """The JSON content of an input file, or _InputError naming the option, the file and what
+    is wrong (not UTF-8 text, not JSON, nested too deep)."""
+    _check_input(option, path)
+    try:
+        with open(path, encoding="utf-8") as fh:
+            return json.load(fh)
+    except UnicodeDecodeError as exc:
+        raise _InputError(f"{option} {path!r}: not a text file (byte {exc.start} is not UTF-8); "
+                          "expected a result.json written by `chainopt optimize`") from None
+    except json.JSONDecodeError as exc:
+        raise _InputError(f"{option} {path!r}: not valid JSON (line {exc.lineno}, column "
+                          f"{exc.colno}: {exc.msg}); expected a result.json written by "
+                          "`chainopt optimize`") from None
+    except RecursionError:
+        raise _InputError(f"{option} {path!r}: not usable JSON (nested too deeply)") from None
+    except OSError as exc:
+        raise _InputError(f"{option} {path!r}: cannot be read: {exc.strerror or exc}") from None
+
+
 def _design_from_result(path: str, arm: str, option: str = "--from-result"):
-    """(excitation, ring) of one arm of an optimization's result.json."""
+    """(excitation, ring) of one arm of an optimization's result.json (or of a study
+    checkpoint, which holds the arms the same way); every structural problem is an _InputError
+    naming the option and the file."""
     from .design import DesignSpace
 
-    _check_input(option, path)
-    with open(path) as fh:
-        d = json.load(fh)
-    if arm not in d or "x" not in d.get(arm, {}):
-        raise ValueError(f"{path!r} has no arm {arm!r} with a design vector "
-                         "(expected a result.json written by `chainopt optimize`)")
-    x = d[arm]["x"]
-    space = DesignSpace("free" if len(x) == DesignSpace("free").n else "circular")
-    return space.decode(x)
+    d = _read_json_input(option, path)
+    what = ("expected a result.json written by `chainopt optimize` (an object with the arms "
+            "'circular' and 'free', each holding its design vector 'x')")
+    if not isinstance(d, dict):
+        raise _InputError(f"{option} {path!r}: holds a JSON {type(d).__name__}, not an "
+                          f"object; {what}")
+    if arm not in d:
+        raise _InputError(f"{option} {path!r}: has no arm {arm!r} with a design vector; "
+                          f"{what}")
+    a = d[arm]
+    if not isinstance(a, dict):
+        raise _InputError(f"{option} {path!r}: arm {arm!r} holds a JSON {type(a).__name__}, "
+                          f"not an object with a design vector 'x'; {what}")
+    if "x" not in a:
+        raise _InputError(f"{option} {path!r}: has no arm {arm!r} with a design vector (the "
+                          f"arm has no 'x'); {what}")
+    x = a["x"]
+    sizes = (DesignSpace("circular").n, DesignSpace("free").n)
+    if (not isinstance(x, list) or len(x) not in sizes
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in x)):
+        shown = f"a list of {len(x)} entries" if isinstance(x, list) else repr(x)[:60]
+        raise _InputError(f"{option} {path!r}: {arm}.x must be a list of {sizes[0]} or "
+                          f"{sizes[1]} numbers (circular or free ring), got {shown}")
+    space = DesignSpace("free" if len(x) == sizes[1] else "circular")
+    try:
+        return space.decode(x)
+    except (TypeError, ValueError) as exc:
+        raise _InputError(f"{option} {path!r}: {arm}.x is not a usable design: {exc}") from None
 
 
 def _design_from_args(args):
@@ -354,7 +395,18 @@ def cmd_compare(args) -> int:
     for k in keys:
         if os.path.exists(k):
             # (x, y) mm of the pitch curve, comma- or whitespace-separated (detected)
-            ring_list.append((k, Chainring.from_file(k)))
+            if os.path.isdir(k):
+                raise _InputError(f"--rings {k!r}: cannot be read: it is a folder, not a file "
+                                  "of (x, y) points")
+            try:
+                ring_list.append((k, Chainring.from_file(k)))
+            except ChainoptError:
+                raise
+            except (ValueError, TypeError) as exc:  # the message starts with the file name
+                raise _InputError(f"--rings {exc}") from None
+            except OSError as exc:
+                raise _InputError(f"--rings {k!r}: cannot be read: "
+                                  f"{exc.strerror or exc}") from None
         else:
             try:
                 ring_list.append((k, rings.get(k)))

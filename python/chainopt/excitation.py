@@ -272,11 +272,28 @@ def half_width(sigma, n, level: float = 0.5):
 def load_emg_timing(path=None) -> dict:
     """The EMG timing table (``data/emg_timing.json``, or ``path``) as a new dict."""
     p = EMG_TIMING_PATH if path is None else Path(path)
-    with open(p, encoding="utf-8") as fh:
-        data = json.load(fh)
+    try:
+        with open(p, encoding="utf-8") as fh:
+            data = json.load(fh)
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{p}: not a text file (byte {exc.start} is not UTF-8); expected an "
+                         "EMG timing table (JSON)") from None
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{p}: not valid JSON (line {exc.lineno}, column {exc.colno}: "
+                         f"{exc.msg}); expected an EMG timing table") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{p}: holds a JSON {type(data).__name__}, not an object with the "
+                         f"'groups' table (one entry per group: {', '.join(GROUPS)})")
     groups = data.get("groups")
     if not isinstance(groups, dict) or set(groups) != set(GROUPS):
         raise ValueError(f"{p.name}: 'groups' must hold exactly {', '.join(GROUPS)}")
+    for g in GROUPS:
+        e = groups[g]
+        if not isinstance(e, dict) or not all(
+                isinstance(e.get(k), (int, float)) and not isinstance(e.get(k), bool)
+                and math.isfinite(e.get(k)) for k in ("on_deg", "off_deg")):
+            raise ValueError(f"{p.name}: groups[{g!r}] must be an object with finite numbers "
+                             f"'on_deg' and 'off_deg', got {e!r}"[:300])
     return data
 
 

@@ -49,7 +49,7 @@ import numpy as np
 
 from . import _core
 from . import _validate as V
-from .chainring import Chainring
+from .chainring import Chainring, _angle_deg
 
 #: Roller diameter of a 1/2-inch bicycle chain [mm] (literature notes 5.1: 7.6-7.75 mm).
 ROLLER_DIAMETER_MM = 7.75
@@ -175,7 +175,7 @@ def _polar_start(ring: Chainring, table: _ArcTable, angle_deg: float) -> float:
 def check_teeth(teeth) -> int:
     """``teeth`` (rounded to a whole number) if a drawing may have that many
     (<= :data:`EXPORT_TEETH_MAX`), else ValueError naming the number and the limit."""
-    n = float(teeth)
+    n = V.real("teeth", teeth)
     if not n <= EXPORT_TEETH_MAX + 0.5:
         raise ValueError(f"the ring has {n:.6g} teeth; drawings are limited to EXPORT_TEETH_MAX = "
                          f"{EXPORT_TEETH_MAX} teeth (the largest chainrings made have about 130)")
@@ -268,7 +268,8 @@ def tooth_layout(ring: Chainring, *, first_seat_deg: float = 0.0, fit: str = "sc
     """The exported geometry without writing a file (see the module docstring).
 
     ``first_seat_deg``: polar direction (ring frame, counterclockwise from the crank arm) of the
-    first roller seat.  Returns a dict: ``ring`` (the ring drawn, after any scaling), ``teeth``,
+    first roller seat (an angle: reduced modulo 360 exactly, rejected beyond
+    ``chainring.ANGLE_MAX_DEG``, as ``bolt_offset_deg`` of the drawings).  Returns a dict: ``ring`` (the ring drawn, after any scaling), ``teeth``,
     ``pitch_mm``, ``scale`` (drawn size / given size), ``pitch_line``, ``perimeter_mm``
     (pitch-curve length), ``seats_mm`` (teeth, 2), ``seat_t`` (their curve parameters) and
     ``seat_s_mm`` (their arc positions from the curve's parameter origin), ``tips_mm`` and
@@ -279,7 +280,7 @@ def tooth_layout(ring: Chainring, *, first_seat_deg: float = 0.0, fit: str = "sc
         raise TypeError(f"ring must be a chainopt.Chainring, got {type(ring).__name__}")
     V.choice("fit", fit, ("scale", "error"))
     V.choice("pitch_line", pitch_line, ("arc", "chord"))
-    first = V.real("first_seat_deg", first_seat_deg)
+    first = _angle_deg("first_seat_deg", first_seat_deg)
     ppt = V.integer("points_per_tooth", points_per_tooth, lo=4, hi=2000)
     ring2, scale, n = _fitted_ring(ring, fit)
     table = _ArcTable(ring2)
@@ -392,7 +393,7 @@ def _check_bcd(bcd_mm, bolts, bolt_offset_deg):
     if bcd_mm is not None:
         bcd_mm = V.real("bcd_mm", bcd_mm, lo=0, lo_open=True)
     bolts = V.integer("bolts", bolts, lo=1, hi=12)
-    bolt_offset_deg = V.real("bolt_offset_deg", bolt_offset_deg)
+    bolt_offset_deg = _angle_deg("bolt_offset_deg", bolt_offset_deg)
     return bcd_mm, bolts, bolt_offset_deg
 
 

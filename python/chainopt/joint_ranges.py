@@ -59,11 +59,49 @@ def to_convention(q_rad) -> np.ndarray:
     return np.stack([q[..., 0], -q[..., 1], q[..., 2]], axis=-1)
 
 
+def _sim_result(name: str, res):
+    """``res`` if it is a SimResult, else TypeError naming the argument."""
+    from .simulate import SimResult
+
+    if not isinstance(res, SimResult):
+        raise TypeError(f"{name} must be a chainopt.SimResult (what chainopt.simulate returns), "
+                        f"got {res!r} ({type(res).__name__})"[:300])
+    return res
+
+
+def _leg(leg) -> int:
+    return V.integer("leg", leg, lo=0, hi=1)
+
+
+def _env(env) -> dict:
+    """``env`` (None: :func:`envelope`) with finite (lo, hi) knee and ankle bounds."""
+    if env is None:
+        return envelope()
+    if not isinstance(env, dict):
+        raise TypeError(f"env must be a dict like envelope() returns, got {env!r}")
+    for name in ("knee", "ankle"):
+        if name not in env:
+            raise ValueError(f"env must have a {name!r} entry (lo, hi) [deg], got {env!r}")
+        b = V.real_array(f"env[{name!r}]", env[name])
+        if b.shape != (2,) or not b[0] <= b[1]:
+            raise ValueError(f"env[{name!r}] must be (lo, hi) with lo <= hi [deg], got "
+                             f"{env[name]!r}")
+    return env
+
+
 def violation(angles_deg, env=None) -> np.ndarray:
     """Degrees by which (hip, knee flexion, ankle) angles (..., 3) leave the knee and ankle
-    envelope, summed over the two joints (0 inside)."""
-    env = env or envelope()
-    a = np.asarray(angles_deg, float)
+    envelope, summed over the two joints (0 inside; NaN where an angle is NaN)."""
+    env = _env(env)
+    a = np.asarray(angles_deg)
+    if a.dtype == object or not (np.issubdtype(a.dtype, np.integer)
+                                 or np.issubdtype(a.dtype, np.floating)):
+        raise TypeError(f"angles_deg must be real numbers [deg], shape (..., 3), got "
+                        f"{angles_deg!r} (dtype {a.dtype})"[:300])
+    a = a.astype(float)  # NaN (a pose the leg cannot reach) gives NaN
+    if a.ndim < 1 or a.shape[-1] != 3:
+        raise ValueError(f"angles_deg must have shape (..., 3) (hip, knee flexion, ankle "
+                         f"[deg]), got shape {a.shape}")
     out = np.zeros(a.shape[:-1])
     for j, name in ((1, "knee"), (2, "ankle")):
         lo, hi = env[name]
@@ -87,6 +125,8 @@ class RangeRow:
 def compare(res, leg: int = 0) -> list:
     """The analysed cycle of a :class:`~chainopt.SimResult` against the envelope: a
     :class:`RangeRow` per joint (hip compared by its range of motion only)."""
+    res = _sim_result("res", res)
+    leg = _leg(leg)
     a = to_convention(res.joint_angles[res.cycle(), leg])
     env = envelope()
     rows = []
@@ -152,7 +192,12 @@ def kinematic_bound(rider, crank_angles_deg=None, *, env=None,
     (to 1e-6 deg) around the best grid point; foot angles at which the leg cannot reach are
     skipped.  The refinement makes the bound exact for a violation that is unimodal within one
     grid cell either side of the best grid point."""
-    env = env or envelope()
+    from .rider import Rider
+
+    if not isinstance(rider, Rider):
+        raise TypeError(f"rider must be a chainopt.Rider, got {rider!r} "
+                        f"({type(rider).__name__})"[:300])
+    env = _env(env)
     th = np.arange(0.0, 360.0, 5.0) if crank_angles_deg is None else \
         V.real_array("crank_angles_deg", crank_angles_deg).ravel()
     if not np.isfinite(th).all() or th.size == 0:

@@ -270,7 +270,14 @@ def simulate_task(task: Mapping) -> dict:
     ring = Chainring.circular() if ring is None else ring
     exc = task.get("excitation")
     if exc is not None and not isinstance(exc, Excitation):
-        exc = Excitation.from_vector(np.asarray(exc, float))
+        try:
+            exc = Excitation.from_vector(exc)
+        except (TypeError, ValueError) as err:
+            raise type(err)(f"task['excitation'] must be an Excitation or its 40 parameters: "
+                            f"{err}") from None
+    if not isinstance(ring, Chainring):
+        raise TypeError(f"task['ring'] must be a chainopt.Chainring or None, got {ring!r} "
+                        f"({type(ring).__name__})"[:300])
     kw = {k: task[k] for k in ("cycles", "rtol", "atol", "mode", "linear_solver") if k in task}
     try:
         res = simulate(rider, ring, exc, cadence_rpm=task.get("cadence_rpm", 90.0),

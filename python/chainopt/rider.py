@@ -115,6 +115,97 @@ def _default_wraps():
     return _load_json(DEFAULT_WRAP_FILE).get("wraps", {})
 
 
+#: Bodies and joints of the model dict a Rider needs (what chainopt.osim.read_osim returns).
+_MODEL_BODIES = ("femur", "tibia", "talus", "calcn", "toes")
+_MODEL_JOINTS = {"hip": ("location_in_parent",), "knee": ("translations", "range"),
+                 "ankle": ("location_in_parent",), "subtalar": ("location_in_parent",),
+                 "mtp": ("location_in_parent",)}
+_MUSCLE_KEYS = ("max_isometric_force", "optimal_fiber_length", "tendon_slack_length",
+                "pennation_angle_at_optimal", "path")
+#: Fields of a wrap entry (``Rider.wraps[muscle]``): required, optional and descriptive ones.
+WRAP_FIELDS = {"center": "required", "radius": "required", "side": "required",
+               "removed_points": "optional", "segment": "descriptive",
+               "rationale": "descriptive"}
+
+
+def _member_muscles() -> tuple:
+    return tuple(dict.fromkeys(m for _, _, members in ACTUATORS for m in members))
+
+
+def _check_model(model) -> None:
+    """The structure of a rider model dict: ModelError naming what is missing or malformed."""
+    from .errors import ModelError
+
+    def need(where, d, keys, what):
+        if not isinstance(d, dict):
+            raise ModelError(f"rider model: {where} must be a dict, got {type(d).__name__}")
+        missing = [k for k in keys if k not in d]
+        if missing:
+            raise ModelError(f"rider model: {where} has no {what} {', '.join(map(repr, missing))} "
+                             f"(expected a dict from chainopt.osim.read_osim)")
+
+    need("the model", model, ("muscles", "joints", "bodies"), "entry")
+    need("model['bodies']", model["bodies"], _MODEL_BODIES, "body")
+    for b in _MODEL_BODIES:
+        need(f"model['bodies'][{b!r}]", model["bodies"][b], ("mass", "com", "inertia"), "field")
+    need("model['joints']", model["joints"], tuple(_MODEL_JOINTS), "joint")
+    for jn, keys in _MODEL_JOINTS.items():
+        need(f"model['joints'][{jn!r}]", model["joints"][jn], keys, "field")
+    tr = model["joints"]["knee"]["translations"]
+    if not isinstance(tr, (list, tuple)) or len(tr) < 2 or not all(
+            isinstance(t, dict) and isinstance(t.get("function"), dict) for t in tr[:2]):
+        raise ModelError("rider model: model['joints']['knee']['translations'] must list the "
+                         "knee's x and y translations, each with a 'function'")
+    need("model['muscles']", model["muscles"], _member_muscles(), "muscle")
+    for m in _member_muscles():
+        need(f"model['muscles'][{m!r}]", model["muscles"][m], _MUSCLE_KEYS, "field")
+        path = model["muscles"][m]["path"]
+        if not isinstance(path, list) or len(path) < 2 or not all(
+                isinstance(p, dict) and "name" in p and "body" in p and "kind" in p
+                for p in path):
+            raise ModelError(f"rider model: model['muscles'][{m!r}]['path'] must be a list of "
+                             "at least 2 path points, each a dict with 'name', 'body' and "
+                             "'kind'")
+
+
+def _check_wraps(wraps, model) -> None:
+    """Every wrap entry: a known muscle (a member of :data:`ACTUATORS` in the model), a dict of
+    the fields of :data:`WRAP_FIELDS` with usable values; TypeError/ValueError naming it."""
+    members = _member_muscles()
+    for m, w in wraps.items():
+        where = f"wraps[{m!r}]"
+        if m not in members:
+            raise ValueError(f"{where}: no such muscle; wraps apply to the model's muscles "
+                             f"{', '.join(members)}")
+        if not isinstance(w, dict):
+            raise TypeError(f"{where} must be a dict with 'center' (x, y) [m], 'radius' [m] and "
+                            f"'side' (+1 or -1), got {w!r} ({type(w).__name__})")
+        unknown = [k for k in w if k not in WRAP_FIELDS]
+        if unknown:
+            raise ValueError(f"{where}: unknown field(s) {', '.join(map(repr, unknown))}; "
+                             f"fields: {', '.join(WRAP_FIELDS)}")
+        missing = [k for k, kind in WRAP_FIELDS.items() if kind == "required" and k not in w]
+        if missing:
+            raise ValueError(f"{where}: missing field(s) {', '.join(map(repr, missing))}")
+        c = V.real_array(f"{where}['center']", w["center"])
+        if c.shape != (2,):
+            raise ValueError(f"{where}['center'] must be (x, y) [m], got {w['center']!r}")
+        V.real(f"{where}['radius']", w["radius"], lo=0, lo_open=True, hi=0.5)
+        side = V.real(f"{where}['side']", w["side"])
+        if side not in (-1.0, 1.0):
+            raise ValueError(f"{where}['side'] must be +1 or -1, got {w['side']!r}")
+        rp = w.get("removed_points", ())
+        if isinstance(rp, (str, bytes)) or not isinstance(rp, (list, tuple)) or not all(
+                isinstance(p, str) for p in rp):
+            raise TypeError(f"{where}['removed_points'] must be a list of path point names, "
+                            f"got {rp!r}")
+        names = {p["name"] for p in model["muscles"][m]["path"]}
+        bad = [p for p in rp if p not in names]
+        if bad:
+            raise ValueError(f"{where}['removed_points']: {', '.join(map(repr, bad))} is not a "
+                             f"path point of {m} ({', '.join(sorted(names))})")
+
+
 @dataclass(frozen=True)
 class Rider:
     """The rider model: geometry and muscles from a gait2392-family model plus the seating and
@@ -140,6 +231,18 @@ class Rider:
     turning at ``pedal_rate0`` [rad/s].  ``pedal_angle0_deg`` is a direction: any value in
     [-360, 360] is accepted and stored as its equivalent in (-180, 180] (340 becomes -20,
     exactly), the range the model's initial pose is solved in.
+
+    Model and wraps: ``model`` the dict :func:`chainopt.osim.read_osim` returns (its bodies,
+    joints and the 21 member muscles of :data:`ACTUATORS` are checked on construction, a
+    :class:`~chainopt.errors.ModelError` naming what is missing); ``wraps`` maps a member
+    muscle to its sagittal wrap cylinder, a dict with ``center`` (x, y) [m], ``radius`` [m],
+    ``side`` (+1 or -1) and optionally ``removed_points`` (names of that muscle's path points
+    the cylinder replaces), see :data:`WRAP_FIELDS`.  ``wraps`` **replaces** the default set
+    (``data/pedaling_wraps.json``, 5 hip-flexor and gluteal muscles) as a whole: a muscle not
+    in it is a straight-segment path; ``wraps={}`` removes every wrap.  To change one wrap, edit
+    a copy: ``w = dict(Rider.default().wraps); w["psoas_r"] = {...}; Rider.default(wraps=w)``.
+    An unknown muscle or field is rejected (ValueError), a wrap that is not a dict too
+    (TypeError).
 
     Every field is checked on construction and by ``with_`` (TypeError or ValueError naming
     the field, its value and the allowed range; seating within 2 m of the crank, the spindle
@@ -223,6 +326,8 @@ class Rider:
         V.choice("passive", self.passive, tuple(PASSIVE_MODELS))
         if not isinstance(self.model, dict) or "muscles" not in self.model:
             raise TypeError("model must be a dict from chainopt.osim.read_osim")
+        _check_model(self.model)
+        _check_wraps(self.wraps, self.model)
 
     # ------------------------------------------------------------------ derived data
     @property
@@ -426,8 +531,10 @@ class Rider:
     def joint_angles(self, crank_angle, pedal_angle) -> np.ndarray:
         """(hip, knee, ankle) [rad, gait2392 signs] with the crank at ``crank_angle`` [rad] and
         the foot at world angle ``pedal_angle`` [rad]; NaN where the leg cannot reach."""
-        res = self.core.kinematics(float(crank_angle), 0.0,
-                                   float(pedal_angle) - math.radians(self.pelvis_tilt_deg), 0.0)
+        crank_angle = V.real("crank_angle", crank_angle)
+        pedal_angle = V.real("pedal_angle", pedal_angle)
+        res = self.core.kinematics(crank_angle, 0.0,
+                                   pedal_angle - math.radians(self.pelvis_tilt_deg), 0.0)
         return np.array(res[0]) if res else np.full(3, np.nan)
 
     def passive_moments(self, q, qd=None) -> np.ndarray:

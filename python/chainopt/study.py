@@ -19,7 +19,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._checkpoint import atomic_write_text
+from . import _validate as V
 from . import joint_ranges
+from .errors import CheckpointError
+from .excitation import Excitation
 from .chainring import Chainring
 from .design import DesignSpace
 from .optimize import OptResult, optimize
@@ -94,15 +97,57 @@ def _atomic_json(path: str, obj) -> None:
     atomic_write_text(path, json.dumps(obj, indent=1))
 
 
+def _load_study_checkpoint(path: str, cadence_rpm: float) -> RingStudy:
+    """The RingStudy saved in a study checkpoint, or CheckpointError naming the file and what
+    is wrong with it (unreadable, not JSON, an arm missing or malformed, another cadence)."""
+    def bad(what):
+        return CheckpointError(f"study checkpoint {path!r} cannot be used: {what} (remove it to "
+                               "run this optimization again)")
+
+    try:
+        with open(path, encoding="utf-8") as fh:
+            d = json.load(fh)
+    except UnicodeDecodeError as exc:
+        raise bad(f"not a text file (byte {exc.start} is not UTF-8)") from None
+    except json.JSONDecodeError as exc:
+        raise bad(f"not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})") \
+            from None
+    except RecursionError:
+        raise bad("not usable JSON (nested too deeply)") from None
+    except OSError as exc:
+        raise bad(f"cannot be read: {exc.strerror or exc}") from None
+    if not isinstance(d, dict):
+        raise bad(f"it holds a JSON {type(d).__name__}, not an object")
+    missing = [k for k in ("cadence_rpm", "circular", "free", "circular_first") if k not in d]
+    if missing:
+        raise bad(f"it has no {', '.join(map(repr, missing))}")
+    cad = d["cadence_rpm"]
+    if (isinstance(cad, bool) or not isinstance(cad, (int, float))
+            or float(cad) != float(cadence_rpm)):
+        raise bad(f"it is of cadence_rpm {cad!r}, not {cadence_rpm!r}")
+    arms = {}
+    for arm, mode in (("circular", "circular"), ("free", "free"),
+                      ("circular_first", "circular")):
+        a = d[arm]
+        if not isinstance(a, dict):
+            raise bad(f"arm {arm!r} holds a JSON {type(a).__name__}, not an object")
+        if a.get("ring_mode") != mode:
+            raise bad(f"arm {arm!r} has ring_mode {a.get('ring_mode')!r}, expected {mode!r}")
+        try:
+            arms[arm] = _opt_from_json(a)
+        except KeyError as exc:
+            raise bad(f"arm {arm!r} has no {exc.args[0]!r}") from None
+        except (TypeError, ValueError) as exc:
+            raise bad(f"arm {arm!r}: {' '.join(str(exc).split())}") from None
+    return RingStudy(float(cad), arms["circular"], arms["free"], arms["circular_first"])
+
+
 def _checkpointed_study(rider, cadence_rpm, ckdir, tag, resume, **kw) -> RingStudy:
     """optimal_ring(...), or its saved result when ``resume`` and ``ckdir/tag.json`` exists
     (results are stored with every float's exact value, so a resumed study is identical)."""
     path = os.path.join(ckdir, f"{tag}.json")
     if resume and os.path.exists(path):
-        with open(path) as fh:
-            d = json.load(fh)
-        return RingStudy(float(d["cadence_rpm"]), _opt_from_json(d["circular"]),
-                         _opt_from_json(d["free"]), _opt_from_json(d["circular_first"]))
+        return _load_study_checkpoint(path, cadence_rpm)
     st = optimal_ring(rider, cadence_rpm, **kw)
     os.makedirs(ckdir, exist_ok=True)
     _atomic_json(path, {"cadence_rpm": cadence_rpm, "circular": _opt_to_json(st.circular),
@@ -130,12 +175,65 @@ def _stop_if_interrupted(r: OptResult) -> None:
         raise KeyboardInterrupt
 
 
+def _rider_arg(rider) -> Rider:
+    """``rider`` (None: the default rider), or TypeError naming the argument."""
+    if rider is None:
+        return Rider.default()
+    if not isinstance(rider, Rider):
+        raise TypeError(f"rider must be a chainopt.Rider or None, got {rider!r} "
+                        f"({type(rider).__name__})")
+    return rider
+
+
+def _sequence_arg(name: str, value, *, empty: bool = False) -> list:
+    """``value`` as a list (any iterable but a str, bytes or mapping), or TypeError/ValueError
+    naming the argument."""
+    if isinstance(value, (str, bytes, dict)) or not hasattr(value, "__iter__"):
+        raise TypeError(f"{name} must be a sequence (list or tuple), got {value!r} "
+                        f"({type(value).__name__})")
+    out = list(value)
+    if not out and not empty:
+        raise ValueError(f"{name} must not be empty")
+    return out
+
+
+def _cadences_arg(name: str, value) -> list:
+    """A non-empty list of distinct cadences [rpm] in (0, 400], as simulate accepts."""
+    out = [V.real(f"{name}[{i}]", v, lo=0, lo_open=True, hi=400.0)
+           for i, v in enumerate(_sequence_arg(name, value))]
+    if len(set(out)) != len(out):
+        raise ValueError(f"{name} must not repeat a cadence, got {value!r}")
+    return out
+
+
+def _factors_arg(name: str, value, *, empty: bool) -> list:
+    """A list of time-constant factors, each a finite real > 0."""
+    return [V.real(f"{name}[{i}]", v, lo=0, lo_open=True)
+            for i, v in enumerate(_sequence_arg(name, value, empty=empty))]
+
+
+def _method_arg(name: str, value) -> str:
+    if not isinstance(value, str):
+        raise TypeError(f"{name} must be a str (an optimizer name), got {value!r} "
+                        f"({type(value).__name__})")
+    return value
+
+
+def _sim_result_arg(name: str, res):
+    from .simulate import SimResult
+
+    if not isinstance(res, SimResult):
+        raise TypeError(f"{name} must be a chainopt.SimResult (what chainopt.simulate returns), "
+                        f"got {res!r} ({type(res).__name__})"[:300])
+    return res
+
+
 def optimal_ring(rider: Rider | None = None, cadence_rpm: float = 90.0, *, method: str = "sa",
                  max_evals: int = QUICK_BUDGET, seed: int = 0, out: str | None = None,
                  progress: bool | None = None, **kw) -> RingStudy:
     """Circular optimum (``max_evals``), then from it a circular and a free-ring arm
     (``max_evals`` each); figures and ``result.json`` in ``out`` when given."""
-    rider = rider or Rider.default()
+    rider = _rider_arg(rider)
     first = optimize(rider, cadence_rpm, ring="circular", method=method, max_evals=max_evals,
                      seed=seed, progress=progress, **kw)
     _stop_if_interrupted(first)
@@ -266,12 +364,20 @@ def reproduce(rider: Rider | None = None, cadences=(60.0, 90.0, 120.0), *,
     under ``out/checkpoints``; ``resume=True`` reuses them, so a stopped study continues where it
     stopped and ends with the same numbers.  ``quick``: QUICK_BUDGET evaluations, one seed, no
     sensitivity -- a report in minutes."""
-    rider = rider or Rider.default()
+    rider = _rider_arg(rider)
+    quick = V.boolean("quick", quick)
+    resume = V.boolean("resume", resume)
+    cadences = _cadences_arg("cadences", cadences)
     if quick:
         max_evals, seeds, sensitivity = QUICK_BUDGET, 1, ()
-    seeds = int(seeds)
-    if seeds < 1:
-        raise ValueError(f"seeds = {seeds} must be >= 1")
+    method = _method_arg("method", method)
+    max_evals = V.integer("max_evals", max_evals, lo=1)
+    seed = V.integer("seed", seed)
+    seeds = V.integer("seeds", seeds, lo=1)
+    sensitivity = _factors_arg("sensitivity", sensitivity, empty=True)
+    if not isinstance(out, (str, os.PathLike)):
+        raise TypeError(f"out must be a folder name (str), got {out!r} ({type(out).__name__})")
+    out = os.fspath(out)
     ckdir = os.path.join(out, "checkpoints")
     t0 = time.perf_counter()
     common = dict(method=method, max_evals=max_evals, progress=progress, **kw)
@@ -640,7 +746,8 @@ def time_constant_sensitivity(rider: Rider | None = None, cadence_rpm: float = 9
     """The paper's sensitivity analysis (Discussion): optimal ring and power with the activation
     and deactivation time constants scaled by each factor (1 = 10 / 20 ms).  Returns a list of
     dicts (factor, tau_act, tau_deact, circular and optimal power, gain, ratio, orientation)."""
-    rider = rider or Rider.default()
+    rider = _rider_arg(rider)
+    factors = _factors_arg("factors", factors, empty=False)
     rows = []
     for f in factors:
         r = rider.with_(tau_act=rider.tau_act * f, tau_deact=rider.tau_deact * f)
@@ -659,7 +766,8 @@ def robustness(rider: Rider | None = None, cadence_rpm: float = 90.0, seeds=(0, 
                method: str = "sa", max_evals: int = 2000, progress=None, **kw) -> dict:
     """Several seeds at one cadence: the spread of ratio, orientation and power (the paper
     found "similar chainring shapes regardless of the initial starting parameters")."""
-    rider = rider or Rider.default()
+    rider = _rider_arg(rider)
+    seeds = [V.integer(f"seeds[{i}]", v) for i, v in enumerate(_sequence_arg("seeds", seeds))]
     runs = [optimal_ring(rider, cadence_rpm, method=method, max_evals=max_evals, seed=s,
                          progress=progress, **kw) for s in seeds]
     ratio = np.array([r.free.ring.ratio for r in runs])
@@ -684,6 +792,8 @@ def knee_loads(res, regions=REGIONS, leg: int = 0) -> dict:
     :class:`~chainopt.SimResult`): mean, peak, and impulse [N s] within each crank region
     (trapezoidal rule on the recorded samples), as in the paper's knee-load analysis (methods of
     Neptune & Kautz 2000)."""
+    res = _sim_result_arg("res", res)
+    leg = V.integer("leg", leg, lo=0, hi=1)
     c = res.cycle()
     t = res.time[c]
     th = np.mod(np.degrees(res.crank_angle[c]), 360.0)
@@ -713,7 +823,29 @@ def compare_rings(rider, ring_list, cadence_rpm: float, *, budget: int, seed: in
     ``LN_BOBYQA``: a local refinement, which is what a good common start needs; pass ``"sa"``
     for annealing with small steps).  Returns dicts (key, name, power [W], gain over the circular
     ring [%], power-meter reading [W] and its error [%], ratio, orientation [deg], evaluations,
-    wall time [s], rank), best first."""
+    wall time [s], rank), best first.
+
+    Every argument is checked before the first optimization (TypeError/ValueError naming it);
+    ``budget`` by its own name, before the base budget derived from it."""
+    rider = _rider_arg(rider)
+    pairs = _sequence_arg("ring_list", ring_list)
+    ring_list = []
+    for i, item in enumerate(pairs):
+        if (not isinstance(item, (tuple, list)) or len(item) != 2
+                or not isinstance(item[0], str) or not isinstance(item[1], Chainring)):
+            raise TypeError(f"ring_list[{i}] must be a (key, Chainring) pair, got {item!r}"[:300])
+        ring_list.append((item[0], item[1]))
+    cadence_rpm = V.real("cadence_rpm", cadence_rpm, lo=0, lo_open=True, hi=400.0)
+    budget = V.integer("budget", budget, lo=1)
+    seed = V.integer("seed", seed)
+    method = _method_arg("method", method)
+    if ring_method is not None:
+        ring_method = _method_arg("ring_method", ring_method)
+    if base_budget is not None:
+        base_budget = V.integer("base_budget", base_budget, lo=1)
+    if start is not None and not isinstance(start, Excitation):
+        raise TypeError(f"start must be a chainopt.Excitation or None, got {start!r} "
+                        f"({type(start).__name__})")
     if start is None:
         base = optimize(rider, cadence_rpm, ring="circular", method=method,
                         max_evals=base_budget or 4 * budget, seed=seed, threads=threads,
