@@ -1,4 +1,5 @@
-"""Benchmark: one 4-cycle pedaling simulation (both legs), median of repeated runs.
+"""Benchmark: one 4-cycle pedaling simulation (both legs), median of repeated runs, and the
+paths with one leg and steady cycles beside it.
 
     python bench/bench_simulate.py [--repeat N] [--cadence RPM ...]
 
@@ -58,6 +59,32 @@ def split(rider, exc, us, args):
           f"(CVODES, linear solve, call) over {sum(st['nsteps'])} steps")
 
 
+def paths(rider, exc, args):
+    """Today's path (the paper's 4 revolutions, both legs) beside the new options, side by side
+    in one run: one leg where the symmetry holds (legs='auto'), steady cycles (cycles='steady'),
+    both; median wall time and the power's relative difference from 6 revolutions at rtol 1e-9."""
+    print("\npaths (median wall ms | revolutions | difference from 6 revolutions at rtol 1e-9):")
+    variants = (("4 cycles, both legs", dict(cycles=4, legs="both")),
+                ("4 cycles, one leg", dict(cycles=4, legs="auto")),
+                ("steady, both legs", dict(cycles="steady", legs="both")),
+                ("steady, one leg", dict(cycles="steady", legs="auto")))
+    for rpm in args.cadence:
+        for ring in (chainopt.Chainring.circular(), chainopt.paper_optimum(90)):
+            ref = chainopt.simulate(rider, ring, exc, cadence_rpm=rpm, cycles=6, rtol=1e-9,
+                                    atol=1e-9, record=False).mean_crank_power
+            cells = []
+            for label, kw in variants:
+                walls = []
+                for _ in range(args.repeat):
+                    t0 = time.perf_counter()
+                    res = chainopt.simulate(rider, ring, exc, cadence_rpm=rpm, record=False,
+                                            rtol=args.rtol, atol=args.rtol, **kw)
+                    walls.append(time.perf_counter() - t0)
+                cells.append(f"{label}: {1e3 * statistics.median(walls):6.1f} | {res.cycles} | "
+                             f"{res.mean_crank_power / ref - 1:+.1e}")
+            print(f"  {rpm:g} rpm {ring.name[:10]:10s}  " + ";  ".join(cells))
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=15)
@@ -90,6 +117,7 @@ def main():
                       f"{statistics.mean(st['nsteps']):10.0f} "
                       f"{statistics.mean(st['nrhs']) + statistics.mean(st['nrhs_jac']):8.0f} "
                       f"{statistics.mean(st['njac']):8.0f} {res.mean_crank_power:8.1f}")
+    paths(rider, exc, args)
     us = 1e6 * rhs_cost(rider, chainopt.Chainring.circular(), exc, 90.0)
     print(f"\none leg right-hand side (15 actuators, timed in C): {us:.2f} us")
     split(rider, exc, us, args)

@@ -62,7 +62,7 @@ def test_steady_settings_are_checked(rider):
         simulate(rider, Chainring.circular(), cycles="steady", steady=(1, 8, 1e-4))
     with pytest.raises(ValueError, match="cycles"):
         simulate(rider, Chainring.circular(), cycles="forever")
-    with pytest.warns(chainopt.ChainoptWarning, match="did not settle"):
+    with pytest.warns(chainopt.ChainoptWarning, match="had not settled"):
         simulate(rider, Chainring.circular(), cycles="steady", steady=(2, 2, 1e-12),
                  record=False)
 

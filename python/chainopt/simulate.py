@@ -339,9 +339,11 @@ def simulate(rider: Rider, ring: Chainring, excitation: Excitation | None = None
     stats["steady"] = tuple(bool(v) for v in info["steady"])
     stats["legs_integrated"] = info["legs_integrated"]
     if ccode == 0 and not all(stats["steady"]):
-        warnings.warn(f"the mean crank power did not settle to {steady_arg[2]:g} within "
-                      f"{steady_arg[1]} revolutions (cycles='steady'); the last is analysed",
-                      ChainoptWarning, stacklevel=2)
+        legs_off = " and ".join(n for n, ok in zip(("right", "left"), stats["steady"]) if not ok)
+        warnings.warn(f"the {legs_off} leg's mean crank power had not settled to "
+                      f"{steady_arg[2]:g} after {stats['cycles'][0]} revolutions (cycles="
+                      f"'steady'; the left leg runs as many as the right; at most "
+                      f"{steady_arg[1]}); the last is analysed", ChainoptWarning, stacklevel=2)
     cycles = int(info["cycles"][0])
     na = rider.core.nact
     T = info["period"]
