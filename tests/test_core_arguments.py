@@ -92,3 +92,17 @@ def test_counters_beyond_the_budget_are_a_checkpoint_error(rider, tmp_path, monk
     with pytest.raises(chainopt.CheckpointError, match="max_evals"):
         chainopt.optimize(rider, 90.0, resume=True, **kw)
     assert DesignSpace("circular").n == 40
+
+
+def test_a_report_folder_that_cannot_be_made_fails_before_the_optimizations(rider, tmp_path,
+                                                                           monkeypatch):
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+
+    def no_optimize(*a, **k):
+        raise AssertionError("optimized although the report folder cannot be made")
+
+    monkeypatch.setattr(chainopt.study, "optimize", no_optimize)
+    for out in (afile, afile / "sub"):
+        with pytest.raises(FileExistsError, match="is a file, not a folder"):
+            chainopt.study.optimal_ring(rider, 90, method="sa", max_evals=4, out=str(out))

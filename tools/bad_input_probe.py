@@ -1286,11 +1286,13 @@ for args, keys in [(["--cadences", "abc"], ["--cadences"]), (["--cadences", "401
                    (["--seeds", "-1"], ["seeds"]), (["--budget", "-1"], ["budget", "max_evals"]),
                    (["--method", "nope"], ["method"]), (["--threads", "0"], ["threads"])]:
     cli(CP, "reproduce " + " ".join(args), REPC + args, 2, keys=keys)
-cli(CP, "reproduce --resume over a truncated study checkpoint", REPC + ["--resume"], 2,
+# a study checkpoint that cannot be used is a runtime error (CheckpointError, exit 1), as for
+# optimize --resume
+cli(CP, "reproduce --resume over a truncated study checkpoint", REPC + ["--resume"], 1,
     setup="import os; os.makedirs('rp/checkpoints'); "
           "open('rp/checkpoints/ring-90rpm-seed0.json', 'w').write('{\"cadence_rpm\": 90, ')\n",
     keys=["ring-90rpm-seed0.json", "checkpoint"])
-cli(CP, "reproduce --resume over a study checkpoint without its arms", REPC + ["--resume"], 2,
+cli(CP, "reproduce --resume over a study checkpoint without its arms", REPC + ["--resume"], 1,
     setup="import os; os.makedirs('rp/checkpoints'); "
           "open('rp/checkpoints/ring-90rpm-seed0.json', 'w').write('{\"cadence_rpm\": 90}')\n",
     keys=["ring-90rpm-seed0.json", "checkpoint"])

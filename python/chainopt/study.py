@@ -228,12 +228,32 @@ def _sim_result_arg(name: str, res):
     return res
 
 
+def _check_out_folder(out) -> None:
+    """Fail before any optimization if the report folder ``out`` cannot be made: an existing
+    path that is not a folder, or a parent that is a file (OSError naming the path)."""
+    path = os.path.abspath(os.fspath(out))
+    probe = path
+    while not os.path.exists(probe):
+        parent = os.path.dirname(probe)
+        if parent == probe:
+            break
+        probe = parent
+    if not os.path.isdir(probe):
+        raise FileExistsError(f"report folder {os.fspath(out)!r} cannot be made: {probe!r} is a "
+                              f"file, not a folder")
+    if not os.access(probe, os.W_OK):
+        raise PermissionError(f"report folder {os.fspath(out)!r} cannot be made: {probe!r} is "
+                              f"not writable")
+
+
 def optimal_ring(rider: Rider | None = None, cadence_rpm: float = 90.0, *, method: str = "sa",
                  max_evals: int = QUICK_BUDGET, seed: int = 0, out: str | None = None,
                  progress: bool | None = None, **kw) -> RingStudy:
     """Circular optimum (``max_evals``), then from it a circular and a free-ring arm
     (``max_evals`` each); figures and ``result.json`` in ``out`` when given."""
     rider = _rider_arg(rider)
+    if out:
+        _check_out_folder(out)
     first = optimize(rider, cadence_rpm, ring="circular", method=method, max_evals=max_evals,
                      seed=seed, progress=progress, **kw)
     _stop_if_interrupted(first)
