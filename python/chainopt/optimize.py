@@ -722,8 +722,12 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str =
     ``grad_cost`` and ``sim_equivalents`` for the cost of gradient-based runs.
     ``ms_options``: ``{"starts": k, "spread": s, "screen": f}`` of ``"multistart:..."``
     (:data:`MULTISTART`).  Reproducible for a given seed and thread
-    count-independent (each point is simulated alone).  Ctrl-C returns the best point so far
-    (in a pipeline it also skips the later stages).  ``sa_options``: simulated-annealing
+    count-independent (each point is simulated alone).  ``max_evals`` is a hard limit for
+    every method and stage: ``nfev <= max_evals`` always (NLopt's own maxeval is backed by a cap
+    in the objective).  Ctrl-C returns the best point so far, for every method, at the end of
+    the evaluation in flight (in a pipeline it also skips the later stages; a second Ctrl-C
+    raises KeyboardInterrupt at once).  Evaluations whose energy residual exceeds
+    :data:`chainopt.ENERGY_RESIDUAL_MAX` score as failed (``OptResult.ninaccurate``).  ``sa_options``: simulated-annealing
     settings, a dict with keys from :data:`SA_OPTIONS` (``ns``, ``nt``, ``neps`` >= 1;
     ``0 < rt < 1``; ``c`` > 0; ``eps`` >= 0; ``T0`` > 0; ``vm`` > 0 per variable or
     ``vm_fraction`` in (0, 1] of each range); unset ones come from :func:`sa_schedule`.
