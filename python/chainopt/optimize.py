@@ -55,7 +55,7 @@ from .anneal import anneal
 from .chainring import Chainring
 from .design import N_EXC, DesignSpace
 from .errors import AccuracyError, ChainoptError, ChainoptWarning, OptimizationError
-from .simulate import ENERGY_RESIDUAL_MAX, RTOL_MAX, check_tolerances
+from .simulate import ENERGY_RESIDUAL_MAX, RTOL_MAX, EnergyAccount, check_tolerances
 from .excitation import Excitation
 from .rider import Rider
 
@@ -387,16 +387,8 @@ def _gradient(rider, space, cadence_rpm, x, *, rtol, atol, cycles, mode, threads
     if space.free_ring:
         g = g.copy()
         g[N_EXC + 4] *= math.pi / 180.0  # phi in degrees in x, radians in C
-    return float(sum(info["mean_power"])), g, _info_residual(info)
-
-
-def _info_residual(info) -> float:
-    """Relative energy residual from the info dict of ``_core.simulate_grad`` (as
-    :attr:`chainopt.SimResult.energy_residual`)."""
-    crank = np.sum(info["crank_work"])
-    res = crank - (np.sum(info["mt_work"]) + np.sum(info["passive_work"])
-                   - (np.sum(info["energy1"]) - np.sum(info["energy0"])))
-    return float(abs(res) / max(abs(crank), 1e-12))
+    return (float(sum(info["mean_power"])), g,
+            EnergyAccount.from_info(info).relative_residual)
 
 
 def gradient(rider: Rider, cadence_rpm: float, x, ring="free", *, rtol: float = GRADIENT_RTOL,

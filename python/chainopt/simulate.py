@@ -53,6 +53,16 @@ class EnergyAccount:
     delta_mechanical_energy: np.ndarray
     musculotendon_work_by_actuator: np.ndarray  # (2, nact)
 
+    @classmethod
+    def from_info(cls, info) -> "EnergyAccount":
+        """The account of the info dict of ``_core.simulate`` / ``_core.simulate_grad``."""
+        mtw = np.asarray(info["mt_work"])
+        return cls(crank_work=np.array(info["crank_work"]),
+                   musculotendon_work=mtw.sum(axis=1),
+                   passive_work=np.array(info["passive_work"]),
+                   delta_mechanical_energy=np.array(info["energy1"]) - np.array(info["energy0"]),
+                   musculotendon_work_by_actuator=mtw)
+
     @property
     def residual(self) -> np.ndarray:
         """crank_work - (musculotendon_work + passive_work - delta_mechanical_energy) [J]."""
@@ -317,13 +327,7 @@ def simulate(rider: Rider, ring: Chainring, excitation: Excitation | None = None
         warnings.warn(f"simulation reached model limits at {info['warn_pennation']} recorded "
                       f"samples (pennation angle at its maximum) and {info['warn_lm']} (fiber "
                       f"length below 0.2 optimal lengths)", ChainoptWarning, stacklevel=2)
-    mtw = np.asarray(info["mt_work"])
-    energy = EnergyAccount(
-        crank_work=np.array(info["crank_work"]),
-        musculotendon_work=mtw.sum(axis=1),
-        passive_work=np.array(info["passive_work"]),
-        delta_mechanical_energy=np.array(info["energy1"]) - np.array(info["energy0"]),
-        musculotendon_work_by_actuator=mtw)
+    energy = EnergyAccount.from_info(info)
     if energy.relative_residual > ENERGY_RESIDUAL_MAX:
         warnings.warn(f"the energy balance of the analysed cycle closes only to "
                       f"{energy.relative_residual:.2e} of the crank work (more than "

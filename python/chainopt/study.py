@@ -219,15 +219,6 @@ def _method_arg(name: str, value) -> str:
     return value
 
 
-def _sim_result_arg(name: str, res):
-    from .simulate import SimResult
-
-    if not isinstance(res, SimResult):
-        raise TypeError(f"{name} must be a chainopt.SimResult (what chainopt.simulate returns), "
-                        f"got {res!r} ({type(res).__name__})"[:300])
-    return res
-
-
 def _check_out_folder(out) -> None:
     """Fail before any optimization if the report folder ``out`` cannot be made: an existing
     path that is not a folder, or a parent that is a file (OSError naming the path)."""
@@ -812,7 +803,7 @@ def knee_loads(res, regions=REGIONS, leg: int = 0) -> dict:
     :class:`~chainopt.SimResult`): mean, peak, and impulse [N s] within each crank region
     (trapezoidal rule on the recorded samples), as in the paper's knee-load analysis (methods of
     Neptune & Kautz 2000)."""
-    res = _sim_result_arg("res", res)
+    res = joint_ranges._sim_result("res", res)
     leg = V.integer("leg", leg, lo=0, hi=1)
     c = res.cycle()
     t = res.time[c]
