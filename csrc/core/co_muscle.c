@@ -2,11 +2,13 @@
  * co_muscle.c - Hill-type musculotendon kernels (Zajac 1989 structure; curves of De Groote et
  * al. 2016 with the constants of OpenSim's DeGrooteFregly2016Muscle), activation dynamics of
  * the software Rankin & Neptune (2008) used (Raasch et al. 1997, Dynamics Pipeline derivs.c),
- * the excitation pattern (paper eq. 1) and passive joint moments.
+ * the excitation pattern (paper eq. 1), passive joint moments, and the musculotendon state of an
+ * actuator: the tendon force and the fiber velocity that balances it (co_muscle_state).
  */
 #include <math.h>
 
 #include "chainopt/co_model.h"
+#include "co_leg_internal.h"
 #include "co_util.h"
 
 /* ---------------------------------------------------------------------------------------------
@@ -53,16 +55,17 @@ double co_muscle_fl_passive(double l, double *dfp) {
 
 /* Force-velocity, v = fiber velocity / vmax (shortening < 0):
  *   f_V = d1 asinh(d2 v + d3) + d4   (De Groote et al. 2016 eq. S4; the constants CO_FV_D1..D4
- * of co_model.h give f_V(-1) = 0, f_V(0) = 1, f_V(+1) = 1.794, the eccentric plateau near 1.8). */
-static const double FV_D1 = CO_FV_D1, FV_D2 = CO_FV_D2, FV_D3 = CO_FV_D3, FV_D4 = CO_FV_D4;
-
+ * of co_model.h give f_V(-1) = 0, f_V(0) = 1, f_V(+1) = CO_FV_AT_VMAX, the eccentric plateau near
+ * 1.8; the fiber-velocity solve of co_muscle_state below uses the same constants). */
 double co_muscle_fv(double v, double *dfv) {
-  const double z = FV_D2 * v + FV_D3;
-  if (dfv) *dfv = FV_D1 * FV_D2 / sqrt(z * z + 1.0);
-  return FV_D1 * asinh(z) + FV_D4;
+  const double z = CO_FV_D2 * v + CO_FV_D3;
+  if (dfv) *dfv = CO_FV_D1 * CO_FV_D2 / sqrt(z * z + 1.0);
+  return CO_FV_D1 * asinh(z) + CO_FV_D4;
 }
 
-double co_muscle_fv_inverse(double f) { return (sinh((f - FV_D4) / FV_D1) - FV_D3) / FV_D2; }
+double co_muscle_fv_inverse(double f) {
+  return (sinh((f - CO_FV_D4) / CO_FV_D1) - CO_FV_D3) / CO_FV_D2;
+}
 
 /* Tendon force-length, l = tendon length / slack length:
  *   f_T = c1 (exp(kT (l - 1)) - 1) for l > 1, 0 when slack, c1 = 0.2, kT = ln(1 + 1/c1) / eps0
@@ -193,4 +196,146 @@ void co_passive_moments(int model, const double q[3], const double qd[3], double
     M[1] += -6.09 * exp(33.94 * (q[1] + 0.09));
   }
   for (int j = 0; j < 3; j++) M[j] -= damping * qd[j];
+}
+
+/* ---------------------------------------------------------------------------------------------
+ * Musculotendon state (compliant tendon, pennation at constant thickness: l_M sin(alpha) =
+ * l_opt sin(alpha0), Zajac 1989): tendon force and the fiber velocity that balances it,
+ *   F_T / (F0 cos alpha) = a f_L(l) f_V(v) + f_PE(l) + beta_d v,
+ * solved for v by safeguarded Newton (the left side is increasing in v for beta_d > 0).
+ * ------------------------------------------------------------------------------------------- */
+void co_muscle_state(const co_model *m, const co_actuator *ac, double a, double lm,
+                     double lmt, mus *o) {
+  o->warn_penn = o->warn_lm = 0;
+  const double ac_ = co_clip(a, 0.0, 1.0);
+  if (lm < m->lm_min) {
+    lm = m->lm_min;
+    o->warn_lm = 1;
+  }
+  const double lopt = ac->lopt, h = lopt * sin(ac->alpha0);
+  double lM = lm * lopt;
+  double sina = h / lM, dsec_dlm = 0.0; /* d(1/cos alpha)/d lm */
+  const double smax = sin(m->pennation_max);
+  double cosa, lmcos_d; /* cos alpha and d(l_M cos alpha)/d lm */
+  if (sina > smax) {
+    o->warn_penn = 1;
+    sina = smax;
+    cosa = cos(m->pennation_max);
+    lmcos_d = lopt * cosa;
+  } else {
+    cosa = sqrt(1.0 - sina * sina);
+    lmcos_d = lopt / cosa; /* d sqrt(l_M^2 - h^2) / d lm */
+    const double dd = lM * lM - h * h;
+    dsec_dlm = -lopt * h * h / (dd * sqrt(dd));
+  }
+  const double ltn = (lmt - lM * cosa) / ac->lts;
+  double dfT;
+  const double fT = co_tendon_force(ltn, m->tendon_strain, &dfT);
+  const double dltn_dlm = -lmcos_d / ac->lts, dltn_dlmt = 1.0 / ac->lts;
+  double dfl, dfp;
+  const double fl = co_muscle_fl_active(lm, &dfl);
+  const double fp = co_muscle_fl_passive(lm, &dfp);
+  const double sec = 1.0 / cosa;
+  const double target = fT * sec - fp; /* = a fl fv(v) + beta v */
+  const double A = ac_ * fl, beta = m->fiber_damping;
+  /* Solve in w = asinh(d2 v + d3), where f_V = d1 w + d4 (De Groote et al. 2016 eq. S4):
+   *   F(w) = A (d1 w + d4) + beta (sinh w - d3) / d2 - target = 0,
+   * F is strictly decreasing (d1, d2 < 0), convex for w < 0 and concave for w > 0; Newton from
+   * the undamped inverse, kept inside a bracket (derived). */
+  const double d1 = CO_FV_D1, d2 = CO_FV_D2, d3 = CO_FV_D3, d4 = CO_FV_D4; /* co_model.h */
+  /* initial guess: the undamped inverse, or the damping-dominated solution with f_V at its
+   * nearer bound (0, or f_V(+1) once the target is above 0.9 A), whichever leaves the smaller
+   * residual; the undamped inverse is clipped just inside (0, f_V(+1)) */
+  double w = asinh(d2 * (target - A * (target > 0.9 * A ? CO_FV_AT_VMAX : 0.0)) / beta + d3);
+  if (A > 1e-6) {
+    const double wu = (co_clip(target / A, 1e-3, CO_FV_GUESS_MAX) - d4) / d1;
+    const double Fu = A * (d1 * wu + d4) + beta * (sinh(wu) - d3) / d2 - target;
+    const double Fd = A * (d1 * w + d4) + beta * (sinh(w) - d3) / d2 - target;
+    if (fabs(Fu) < fabs(Fd)) w = wu;
+  }
+  double wl = -HUGE_VAL, wh = HUGE_VAL, sh = sinh(w), ch = cosh(w);
+  for (int it = 0; it < 60; it++) {
+    const double F = A * (d1 * w + d4) + beta * (sh - d3) / d2 - target;
+    const double dF = A * d1 + beta * ch / d2;
+    const double step = -F / dF;
+    if (fabs(step) <= 1e-12 * (1.0 + fabs(w))) {
+      w += step;
+      sh = sinh(w);
+      ch = cosh(w);
+      break;
+    }
+    if (F > 0)
+      wl = w;
+    else
+      wh = w;
+    double wn = w + step;
+    if (!(wn > wl && wn < wh)) {
+      if (isfinite(wl) && isfinite(wh))
+        wn = 0.5 * (wl + wh);
+      else
+        wn = (F > 0) ? w + 1.0 : w - 1.0;
+    }
+    w = wn;
+    const double e = exp(w);
+    sh = 0.5 * (e - 1.0 / e);
+    ch = 0.5 * (e + 1.0 / e);
+  }
+  const double v = (sh - d3) / d2;
+  const double fv = d1 * w + d4;
+  const double dfv = d1 * d2 / ch; /* d f_V / d v */
+  const double dphi = A * dfv + beta;
+  /* implicit derivatives of phi(v; a, lm, lmt) = 0 */
+  const double dtarget_dlm = dfT * dltn_dlm * sec + fT * dsec_dlm - dfp;
+  const double dtarget_dlmt = dfT * dltn_dlmt * sec;
+  const double dphi_da = (a >= 0.0 && a <= 1.0) ? fl * fv : 0.0;
+  const double dphi_dlm = ac_ * dfl * fv - dtarget_dlm;
+  o->ft = ac->f0 * fT;
+  o->v = v;
+  o->cosa = cosa;
+  o->dft_dlm = ac->f0 * dfT * dltn_dlm;
+  o->dft_dlmt = ac->f0 * dfT * dltn_dlmt;
+  o->dv_da = -dphi_da / dphi;
+  o->dv_dlm = -dphi_dlm / dphi;
+  o->dv_dlmt = dtarget_dlmt / dphi;
+}
+
+void co_muscle_force(const co_model *m, int k, double a, double lm, double lmt, double *ft,
+                     double *v) {
+  mus o;
+  co_muscle_state(m, &m->act[k], a, lm, lmt, &o);
+  if (ft) *ft = o.ft;
+  if (v) *v = o.v;
+}
+
+double co_muscle_equilibrium(const co_model *m, int k, double a, double lmt) {
+  /* root of F_T(lm) - F0 (a f_L + f_PE) cos(alpha) on [lm_min, lm at zero tendon strain] */
+  const co_actuator *ac = &m->act[k];
+  const double lopt = ac->lopt, h = lopt * sin(ac->alpha0);
+  const double ac_ = co_clip(a, 0.0, 1.0);
+#define CO_EQ_RES(lm, out)                                                     \
+  do {                                                                         \
+    const double lM_ = (lm)*lopt;                                              \
+    double sa_ = h / lM_;                                                      \
+    if (sa_ > sin(m->pennation_max)) sa_ = sin(m->pennation_max);              \
+    const double ca_ = sqrt(1.0 - sa_ * sa_);                                  \
+    const double ft_ = co_tendon_force((lmt - lM_ * ca_) / ac->lts, m->tendon_strain, NULL); \
+    const double fm_ = ac_ * co_muscle_fl_active(lm, NULL) + co_muscle_fl_passive(lm, NULL); \
+    (out) = ft_ - fm_ * ca_;                                                   \
+  } while (0)
+  double lo = m->lm_min, hi = 2.0, flo, fhi;
+  CO_EQ_RES(lo, flo);
+  CO_EQ_RES(hi, fhi);
+  if (flo <= 0) return lo;  /* even the shortest fiber leaves the tendon force below */
+  if (fhi > 0) return hi;   /* tendon stretched beyond what the fibers can hold */
+  for (int it = 0; it < 100 && hi - lo > 1e-14; it++) {
+    const double mid = 0.5 * (lo + hi);
+    double f;
+    CO_EQ_RES(mid, f);
+    if (f > 0)
+      lo = mid;
+    else
+      hi = mid;
+  }
+#undef CO_EQ_RES
+  return 0.5 * (lo + hi);
 }

@@ -11,7 +11,7 @@ static void test_curves(void) {
   CHECK_CLOSE(co_muscle_fv(0.0, NULL), 1.0, 1e-12);        /* isometric */
   CHECK_CLOSE(co_muscle_fv(-1.0, NULL), 0.0, 1e-9);        /* maximal shortening */
   CHECK_CLOSE(co_muscle_fv(1.0, NULL), 1.794, 1e-3);       /* eccentric plateau near 1.8 */
-  /* the constants of co_model.h are the curve's (the fiber solve of co_leg.c uses them) */
+  /* the constants of co_model.h are the curve's (the fiber solve of co_muscle.c uses them) */
   CHECK_CLOSE(co_muscle_fv(1.0, NULL), CO_FV_AT_VMAX, 5e-4);
   for (double v = -1.0; v <= 1.0; v += 0.25)
     CHECK_CLOSE(co_muscle_fv(v, NULL), CO_FV_D1 * asinh(CO_FV_D2 * v + CO_FV_D3) + CO_FV_D4, 1e-15);

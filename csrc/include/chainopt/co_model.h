@@ -15,6 +15,8 @@
 #ifndef CHAINOPT_CO_MODEL_H
 #define CHAINOPT_CO_MODEL_H
 
+#include <limits.h>
+#include <math.h>
 #include <stddef.h>
 
 #include "chainopt/chainopt.h"
@@ -126,6 +128,59 @@ typedef struct co_model {
   double pedal_rate0;        /* its angular velocity at t = 0 [rad/s] */
 } co_model;
 
+/* The plain fields of co_model that a model spec gives (chainopt.Rider.spec(), read by
+ * chainopt._core.Model) and co_model_check validates, each defined once here:
+ *   X(name, kind, n, unit, lo, hi, bounds, doc)
+ *   kind    REAL (double), INT (int) or VEC (double[n]); the spec key is the field's name
+ *   lo, hi, bounds  accepted range of the value (of every component of a VEC): bounds CC [lo, hi],
+ *           CO [lo, hi), OC (lo, hi], OO (lo, hi); every value must also be finite.
+ * The structured parts (com and knee_range, read into com[3][2] and knee_lo/knee_hi; splines,
+ * paths and actuators) are read and checked by hand. */
+#define CO_MODEL_FIELDS(X)                                                                     \
+  X(mass, VEC, 3, "kg", 0.0, HUGE_VAL, OO, "segment masses (thigh, shank, foot)")             \
+  X(izz, VEC, 3, "kg m^2", 0.0, HUGE_VAL, OO, "segment moments of inertia about the COM")     \
+  X(hip, VEC, 3, "m", -HUGE_VAL, HUGE_VAL, OO, "hip centre in the pelvis frame")              \
+  X(knee_tx, INT, 1, "-", 0, CO_MAX_SPL - 1, CC, "spline of the tibia origin x vs knee angle") \
+  X(knee_ty, INT, 1, "-", 0, CO_MAX_SPL - 1, CC, "spline of the tibia origin y vs knee angle") \
+  X(ankle_in_tibia, VEC, 2, "m", -HUGE_VAL, HUGE_VAL, OO, "ankle centre in the tibia frame")  \
+  X(calcn_in_talus, VEC, 3, "m", -HUGE_VAL, HUGE_VAL, OO, "calcaneus origin in the talus frame") \
+  X(spindle_in_calcn, VEC, 2, "m", -HUGE_VAL, HUGE_VAL, OO,                                    \
+    "pedal spindle in the calcaneus frame")                                                    \
+  X(hip_world, VEC, 2, "m", -HUGE_VAL, HUGE_VAL, OO, "hip centre relative to the crank centre") \
+  X(pelvis_tilt, REAL, 1, "rad", -HUGE_VAL, HUGE_VAL, OO, "pelvis rotation from the world")   \
+  X(crank_length, REAL, 1, "m", 0.0, HUGE_VAL, OO, "crank length")                            \
+  X(gravity, REAL, 1, "m/s^2", -HUGE_VAL, HUGE_VAL, OO, "gravity along -y of the world")      \
+  X(tau_act, REAL, 1, "s", 0.0, HUGE_VAL, OO, "activation time constant")                     \
+  X(tau_deact, REAL, 1, "s", 0.0, HUGE_VAL, OO, "deactivation time constant")                 \
+  X(tendon_strain, REAL, 1, "-", 0.0, HUGE_VAL, OO, "tendon strain at F0")                    \
+  X(fiber_damping, REAL, 1, "-", 0.0, HUGE_VAL, OO, "normalized fiber damping")               \
+  X(vmax, REAL, 1, "lopt/s", 0.0, HUGE_VAL, OO, "maximum contraction velocity")               \
+  X(pennation_max, REAL, 1, "rad", 0.0, 1.5707963267948966, OO, "largest pennation angle")    \
+  X(lm_min, REAL, 1, "-", 0.0, 1.0, OO, "smallest normalized fiber length in the curves")     \
+  X(cond_width, REAL, 1, "rad", 0.0, HUGE_VAL, CO, "half-width of the conditional-point blend") \
+  X(passive_model, INT, 1, "-", CO_PASSIVE_NONE, CO_PASSIVE_DAVY_AUDU, CC,                     \
+    "passive joint moments (enum co_passive_model)")                                           \
+  X(joint_damping, REAL, 1, "N m s/rad", 0.0, HUGE_VAL, CO, "viscous joint damping")          \
+  X(muscles_on, INT, 1, "-", 0, 1, CC, "1: muscles act")                                      \
+  X(passive_on, INT, 1, "-", 0, 1, CC, "1: passive joint moments act")                        \
+  X(pedal_angle0, REAL, 1, "rad", -HUGE_VAL, HUGE_VAL, OO, "foot angle in the world at t = 0") \
+  X(pedal_rate0, REAL, 1, "rad/s", -HUGE_VAL, HUGE_VAL, OO, "foot angular velocity at t = 0")
+
+/* x within (lo, hi) as `bounds` (CC, CO, OC or OO) says; false for NaN */
+#define CO_IN_BOUNDS_CC(x, lo, hi) ((x) >= (lo) && (x) <= (hi))
+#define CO_IN_BOUNDS_CO(x, lo, hi) ((x) >= (lo) && (x) < (hi))
+#define CO_IN_BOUNDS_OC(x, lo, hi) ((x) > (lo) && (x) <= (hi))
+#define CO_IN_BOUNDS_OO(x, lo, hi) ((x) > (lo) && (x) < (hi))
+/* the interval's brackets as text: CO_BOUNDS_LEFT_CC "[" ... */
+#define CO_BOUNDS_LEFT_CC "["
+#define CO_BOUNDS_LEFT_CO "["
+#define CO_BOUNDS_LEFT_OC "("
+#define CO_BOUNDS_LEFT_OO "("
+#define CO_BOUNDS_RIGHT_CC "]"
+#define CO_BOUNDS_RIGHT_CO ")"
+#define CO_BOUNDS_RIGHT_OC "]"
+#define CO_BOUNDS_RIGHT_OO ")"
+
 /* Check a filled model; message names the offending field. */
 int co_model_check(const co_model *m, char *err, size_t errsz);
 
@@ -137,12 +192,15 @@ double co_muscle_fl_passive(double lm, double *dfp); /* De Groote et al. 2016, C
 /* Force-velocity f_V(v) = D1 asinh(D2 v + D3) + D4, v = fiber velocity / vmax (shortening < 0)
  * (De Groote et al. 2016 eq. S4 with OpenSim's constants): f_V(-1) = 0, f_V(0) = 1 and
  * f_V(+1) = CO_FV_AT_VMAX = 1.794 (to four digits; tests/c/test_muscle.c checks it).  The one
- * definition used by co_muscle_fv, its inverse and the fiber-velocity solve of co_leg.c. */
+ * definition used by co_muscle_fv, its inverse and the fiber-velocity solve (co_muscle.c). */
 #define CO_FV_D1 (-0.3211346127989808)
 #define CO_FV_D2 (-8.149)
 #define CO_FV_D3 (-0.374)
 #define CO_FV_D4 0.8825327733249912
 #define CO_FV_AT_VMAX 1.794
+/* the fiber solve's undamped first guess inverts f_V on [1e-3, CO_FV_GUESS_MAX], just inside
+ * (0, CO_FV_AT_VMAX) */
+#define CO_FV_GUESS_MAX 1.79
 double co_muscle_fv(double v, double *dfv);          /* v = fiber velocity / vmax */
 double co_muscle_fv_inverse(double f);
 /* half-width of the tendon's smoothed toe region, as a fraction of the strain at F0 */
@@ -232,27 +290,65 @@ double co_muscle_equilibrium(const co_model *m, int k, double a, double lmt);
 /* ---------------------------------------------------------------------------------------------
  * Simulation
  * ------------------------------------------------------------------------------------------- */
+/* Simulation options, each defined once here:
+ *   X(name, type, parse, default, lo, hi, bounds, when, kw, doc)
+ *   type     C type of the co_simopts field
+ *   parse    how chainopt._core reads the keyword: REAL, INT, LONG, or MODE ('paper' or
+ *            'chainline', the co_radius_mode)
+ *   default  co_simopts_default() and chainopt._core.SIMOPT_DEFAULTS
+ *   lo, hi, bounds  the accepted range (bounds as CO_MODEL_FIELDS), checked by co_simopts_check
+ *            (co_simulate, co_simulate_sens, co_simulate_batch) when `when`, a condition on the
+ *            options `opt`, holds; chainopt._core exports SIMOPT_RANGES (name -> (lo, hi))
+ *   kw       the keyword of chainopt._core.simulate, simulate_grad and simulate_batch: ALL, SIM
+ *            (simulate only), or NONE (cadence_rpm is a positional argument; cycles_min,
+ *            cycles_max and cycle_tol come together as steady=(cycles_min, cycles_max, cycle_tol))
+ * Steady cycles (cycles == 0): revolutions are integrated until the mean power of the last two
+ * differs by at most cycle_tol of the last, |P_k - P_(k-1)| <= cycle_tol |P_k|, with at least
+ * cycles_min (>= 2) and at most cycles_max of them; the last one is analysed.  Their defaults
+ * (0) mean "not given": steady mode needs all three.
+ * one_leg = 1: where the symmetry holds (a superellipse ring, centrally symmetric, and the left
+ * excitation half a cycle after the right), integrate the right leg only and take the left
+ * leg's analysed cycle, and its recorded series, from the right leg half a cycle later. */
+#define CO_SIMOPT_LIST(X)                                                                      \
+  X(cadence_rpm, double, REAL, 90.0, 0.0, HUGE_VAL, OO, 1, NONE, "mean cadence [rpm]")        \
+  X(cycles, int, INT, 4, 0, 1000, CC, 1, ALL,                                                  \
+    "crank revolutions simulated, the last analysed; 0: steady cycles")                       \
+  X(mode, co_radius_mode, MODE, CO_RADIUS_CHAINLINE, CO_RADIUS_PAPER, CO_RADIUS_CHAINLINE, CC, \
+    1, ALL, "effective radius definition")                                                    \
+  X(run_angle, double, REAL, 0.0, -HUGE_VAL, HUGE_VAL, OO, 1, ALL,                             \
+    "chain run inclination [rad]")                                                            \
+  X(nodes, int, INT, CO_CRANK_NDEFAULT, CO_CRANK_NMIN, CO_CRANK_NMAX, CC, 1, ALL,              \
+    "crank table nodes")                                                                      \
+  X(rtol, double, REAL, 1e-5, 0.0, 1.0, OO, 1, ALL, "CVODE relative tolerance")               \
+  X(atol, double, REAL, 1e-5, 0.0, 1.0, OO, 1, ALL,                                            \
+    "CVODE absolute tolerance (angles, activations, fiber lengths; x10 on rates, x1000 on "   \
+    "work integrals [J])")                                                                    \
+  X(max_steps, long, LONG, 200000, 10, LONG_MAX, CC, 1, ALL, "CVODE step limit per leg")       \
+  X(samples_per_cycle, int, INT, 100, 0, 100000, CC, 1, SIM,                                   \
+    "recorded samples per revolution (0: no time series)")                                    \
+  X(linsolver, int, INT, CO_LS_ARROW, CO_LS_ARROW, CO_LS_DENSE, CC, 1, SIM,                    \
+    "linear solver (enum co_linsolver: 0 arrow, 1 dense)")                                    \
+  X(cycles_min, int, INT, 0, 2, 1000, CC, opt->cycles == 0, NONE,                              \
+    "steady cycles: fewest revolutions")                                                      \
+  X(cycles_max, int, INT, 0, 2, 1000, CC, opt->cycles == 0, NONE,                              \
+    "steady cycles: most revolutions (>= cycles_min)")                                        \
+  X(cycle_tol, double, REAL, 0.0, 0.0, 1.0, OO, opt->cycles == 0, NONE,                        \
+    "steady cycles: relative change of the mean power")                                       \
+  X(one_leg, int, INT, 0, 0, 1, CC, 1, ALL,                                                    \
+    "1: integrate one leg where the legs' symmetry holds")
+
+#define CO_SIMOPT_FIELD_(name, type, parse, def, lo, hi, bounds, when, kw, doc) type name;
 typedef struct co_simopts {
-  double cadence_rpm;
-  int cycles;                   /* crank revolutions simulated; the last is analysed */
-  co_radius_mode mode;          /* effective radius definition */
-  double run_angle;             /* chain run inclination [rad] */
-  int nodes;                    /* crank table nodes */
-  double rtol, atol;            /* CVODE tolerances (atol scaled per state type) */
-  long max_steps;               /* CVODE step limit per leg */
-  int samples_per_cycle;        /* recorded samples per revolution (0: no time series) */
-  int linsolver;                /* enum co_linsolver */
-  double exc[CO_NEXC];          /* excitation parameters, eq. (1) */
-  /* Steady cycles (cycles == 0): revolutions are integrated until the mean power of the last
-   * two differs by at most cycle_tol of the last, |P_k - P_(k-1)| <= cycle_tol |P_k|, with at
-   * least cycles_min (>= 2) and at most cycles_max of them; the last one is analysed. */
-  int cycles_min, cycles_max;
-  double cycle_tol;
-  /* 1: where the symmetry holds (a superellipse ring, centrally symmetric, and the left
-   * excitation half a cycle after the right), integrate the right leg only and take the left
-   * leg's analysed cycle, and its recorded series, from the right leg half a cycle later */
-  int one_leg;
+  CO_SIMOPT_LIST(CO_SIMOPT_FIELD_)
+  double exc[CO_NEXC];          /* excitation parameters, eq. (1) (per point, no default) */
 } co_simopts;
+#undef CO_SIMOPT_FIELD_
+
+/* Options with every default of CO_SIMOPT_LIST (exc zero: the caller gives the pattern). */
+co_simopts co_simopts_default(void);
+/* Check the model (co_model_check) and the options as co_simulate does: every range of
+ * CO_SIMOPT_LIST, cycles_min <= cycles_max in steady mode, and the excitation parameters. */
+int co_simopts_check(const co_model *m, const co_simopts *opt, char *err, size_t errsz);
 
 /* Rows per leg of a simulation's record: cycles x samples_per_cycle + 1, with cycles_max in
  * place of cycles in steady mode and one cycle more where one_leg is set (the right leg runs
@@ -346,7 +442,7 @@ int co_simulate(const co_model *m, const co_ring *ring, const co_simopts *opt, d
  * sensitivity right-hand side J(t, y) s + df/dp is assembled from the analytic muscle entries of
  * the leg's Jacobian, difference columns in (beta, beta_dot) and in the crank inputs (theta,
  * omega, alpha), the analytic derivatives of eq. (1) and the derivatives of the crank motion
- * with respect to the ring parameters from perturbed crank tables (co_simulate.c).
+ * with respect to the ring parameters from perturbed crank tables (co_sens.c).
  * ------------------------------------------------------------------------------------------- */
 #define CO_NRING 5                    /* ring parameters (a, b, n1, n2, phi) */
 #define CO_NSENS (CO_NEXC + CO_NRING) /* largest number of sensitivity parameters */

@@ -1,0 +1,90 @@
+/*
+ * co_leg_ctx.h - the context of one leg's integration, shared by the driver (co_simulate.c), the
+ * arrow linear solver (co_arrow.c) and the forward sensitivities (co_sens.c); private to the
+ * core, and by the gradient driver (co_simulate_sens.c).  The sensitivities' per-leg state (struct leg_sens) is defined in co_sens.c only.
+ */
+#ifndef CHAINOPT_CO_LEG_CTX_H
+#define CHAINOPT_CO_LEG_CTX_H
+
+#include <stddef.h>
+
+#include <nvector/nvector_serial.h>
+#include <sundials/sundials_linearsolver.h>
+#include <sundials/sundials_matrix.h>
+
+#include "chainopt/co_model.h"
+
+struct leg_sens;
+
+typedef struct leg_ctx {
+  const co_model *m;
+  const co_crank *crank;
+  const co_simopts *opt;
+  double theta_off, phase_off;
+  int na, ny;
+  long nrhs_jac;
+  int last_domain;     /* last domain error of the RHS (co_leg_eval code) */
+  double last_domain_t;
+  char msg[400];
+  /* arrow solver factors */
+  double *d, *e; /* arrow solver: the muscle rows' beta and beta_dot columns over ll */
+  double S[2][2], det;
+  double *ytmp, *ftmp;
+  co_legout out;
+  struct leg_sens *sens; /* forward sensitivities (co_simulate_sens), NULL otherwise */
+} leg_ctx;
+
+/* the leg's crank and excitation inputs at time t (co_simulate.c) */
+void co_leg_input(const leg_ctx *c, double t, co_legin *in);
+
+/* ---- the leg driver and one-leg symmetry (co_simulate.c) ----------------------------------- */
+typedef struct sens_setup sens_setup;
+/* One leg over its cycles; `ss` (NULL for a plain simulation) adds forward sensitivities, whose
+ * mean-power gradient and counters go to sres (grad into sres->leg_grad[leg]); extra_half: record
+ * half a cycle more (one_leg). */
+int co_simulate_leg(const co_model *m, const co_crank *crank, const co_simopts *opt, int leg,
+                    double left_phase, int extra_half, double *rec, co_simresult *res,
+                    const sens_setup *ss, co_sensresult *sres, char *err, size_t errsz);
+/* 1 where one leg stands for both (opt->one_leg and the symmetry holds) */
+int co_one_leg_applies(const co_ring *ring, const co_simopts *opt);
+/* the left leg's analysed cycle (and record, if rec) from the right leg's */
+void co_left_from_right(const co_model *m, const co_simopts *opt, co_simresult *res, double *rec);
+
+/* ---- the arrow matrix and linear solver (co_arrow.c) ---------------------------------------- */
+SUNMatrix co_arrow_mat_new(SUNContext ctx, int na, int ny);
+/* heap of one arrow matrix [bytes] */
+size_t co_arrow_mat_bytes(int na, int ny);
+SUNLinearSolver co_arrow_solver_new(SUNContext ctx, leg_ctx *c);
+/* CVLsJacFn of the arrow matrix: analytic muscle entries, difference columns in beta, beta_dot */
+int co_arrow_jac(sunrealtype t, N_Vector y, N_Vector fy, SUNMatrix J, void *ud, N_Vector t1,
+                 N_Vector t2, N_Vector t3);
+
+/* ---- forward sensitivities (co_sens.c) ------------------------------------------------------ */
+struct sens_setup {
+  int nexc, nring, ns, errcon, central;
+  const co_crank *tab[CO_NRING][2];    /* perturbed crank tables per ring parameter */
+  double wt[CO_NRING][3];              /* d/dp = wt0 base + wt1 tab0 + wt2 tab1 */
+  double pbar[CO_NSENS];               /* parameter scales for the sensitivity tolerances */
+};
+
+/* The set-up of co_simulate_sens: the ring `base` (ring as given, normalized if
+ * sopt->perimeter > 0; r0 its parameters), the parameter scales and the crank tables, *tabs
+ * (malloc'ed; [0] the base table, then a pair per ring parameter, *ntab in all; the caller frees
+ * it, also on failure). */
+int co_sens_prepare(const co_ring *ring, const co_simopts *opt, const co_sensopts *sopt,
+                    co_ring *base, sens_setup *ss, co_crank **tabs, int *ntab,
+                    co_sensresult *sres, char *err, size_t errsz);
+/* Attach sensitivities to a leg's CVODES memory: workspace (c->sens), the vector arrays yS
+ * (initial sensitivities from the initial inputs `in` and musculotendon lengths lmt0) and ySo
+ * (for CVodeGetSens), and CVodeSensInit with the options of ss.  On failure the caller still
+ * frees with co_sens_free. */
+int co_sens_attach(void *mem, leg_ctx *c, const sens_setup *ss, N_Vector y, const co_legin *in,
+                   const double *lmt0, N_Vector **yS, N_Vector **ySo, char *err, size_t errsz);
+/* the sensitivity counters of leg `leg` into sres */
+void co_sens_stats(void *mem, const leg_ctx *c, int leg, co_sensresult *sres);
+/* heap of one leg's sensitivities: workspace and the two vector arrays [bytes] */
+size_t co_sens_bytes(int ny, int ns);
+/* free what co_sens_attach allocated (any of it may be NULL) */
+void co_sens_free(leg_ctx *c, const sens_setup *ss, N_Vector *yS, N_Vector *ySo);
+
+#endif

@@ -1,0 +1,120 @@
+/* test_kinematics.c - the loop closure of one leg (co_kinematics.c) on a small hand-built leg:
+ * the pedal spindle of the solved pose lies on the crank circle, the foot has the asked angle,
+ * and the joint rates agree with central differences of the angles along the crank motion. */
+#include <math.h>
+#include <string.h>
+
+#include "chainopt/co_model.h"
+#include "co_leg_internal.h"
+#include "co_test.h"
+
+#define CO_TEST_PI 3.14159265358979323846
+
+static co_model model; /* static: co_model is large */
+
+/* only the fields the loop closure reads */
+static void setup(void) {
+  memset(&model, 0, sizeof model);
+  const double x[3] = {-2.4, -1.2, 0.0};
+  const double tx[3] = {-0.004, -0.0025, 0.0}, ty[3] = {-0.40, -0.396, -0.39};
+  CHECK(co_spline_init(&model.spl[0], 3, x, tx, NULL, 0) == CO_OK);
+  CHECK(co_spline_init(&model.spl[1], 3, x, ty, NULL, 0) == CO_OK);
+  model.nspl = 2;
+  model.knee_tx = 0;
+  model.knee_ty = 1;
+  model.ankle_in_tibia[0] = 0.0;
+  model.ankle_in_tibia[1] = -0.43;
+  model.calcn_in_talus[0] = -0.05;
+  model.calcn_in_talus[1] = -0.04;
+  model.spindle_in_calcn[0] = 0.12;
+  model.spindle_in_calcn[1] = -0.02;
+  model.knee_lo = -2.4;
+  model.knee_hi = 0.0;
+  model.hip_world[0] = -0.15;
+  model.hip_world[1] = 0.60;
+  model.pelvis_tilt = -0.2;
+  model.crank_length = 0.17;
+  model.gravity = 9.81;
+}
+
+static void rotate(double ang, const double p[2], double out[2]) {
+  out[0] = cos(ang) * p[0] - sin(ang) * p[1];
+  out[1] = sin(ang) * p[0] + cos(ang) * p[1];
+}
+
+/* the spindle in the world from the joint angles, by the chain of co_kinematics.c's header:
+ * K = R(q0) o(q1), A = K + R(q0 + q1) a0, S = A + R(q0 + q1 + q2) s_f, then pelvis to world */
+static void spindle_world(const double q[3], double Sw[2]) {
+  const double o[2] = {co_spline_eval(&model.spl[0], q[1], NULL, NULL),
+                       co_spline_eval(&model.spl[1], q[1], NULL, NULL)};
+  const double sf[2] = {model.calcn_in_talus[0] + model.spindle_in_calcn[0],
+                        model.calcn_in_talus[1] + model.spindle_in_calcn[1]};
+  double K[2], a[2], s[2], S[2];
+  rotate(q[0], o, K);
+  rotate(q[0] + q[1], model.ankle_in_tibia, a);
+  rotate(q[0] + q[1] + q[2], sf, s);
+  S[0] = K[0] + a[0] + s[0];
+  S[1] = K[1] + a[1] + s[1];
+  rotate(model.pelvis_tilt, S, Sw);
+  Sw[0] += model.hip_world[0];
+  Sw[1] += model.hip_world[1];
+}
+
+static void test_closure(void) {
+  int n = 0;
+  for (int it = 0; it < 24; it++) {
+    for (int ib = 0; ib < 3; ib++) {
+      const double th = it * CO_TEST_PI / 12, beta = -0.2 + 0.3 * ib;
+      double q[3], qd[3];
+      CHECK(co_leg_kinematics(&model, th, 9.0, beta, 0.0, q, qd) == 0);
+      double Sw[2];
+      spindle_world(q, Sw);
+      /* crank angle clockwise from up (drive-side view) */
+      CHECK_CLOSE(Sw[0], model.crank_length * sin(th), 1e-12);
+      CHECK_CLOSE(Sw[1], model.crank_length * cos(th), 1e-12);
+      CHECK_CLOSE(q[0] + q[1] + q[2], beta, 1e-14);
+      CHECK(q[1] >= model.knee_lo && q[1] <= model.knee_hi);
+      n++;
+    }
+  }
+  CHECK(n == 72);
+  /* out of reach: the hip far above the crank */
+  model.hip_world[1] = 2.0;
+  double q[3];
+  CHECK(co_leg_kinematics(&model, 0.0, 9.0, 0.0, 0.0, q, NULL) != 0);
+  model.hip_world[1] = 0.60;
+}
+
+static void test_rates(void) {
+  const double omega = 9.4, beta_d = -1.3, h = 1e-6;
+  for (double th = 0.1; th < 2 * CO_TEST_PI; th += 0.5) {
+    const double beta = 0.1 + 0.2 * sin(th);
+    double q[3], qd[3], qp[3], qm[3], qb[3], qc[3];
+    CHECK(co_leg_kinematics(&model, th, omega, beta, beta_d, q, qd) == 0);
+    co_leg_kinematics(&model, th + h, omega, beta, beta_d, qp, NULL);
+    co_leg_kinematics(&model, th - h, omega, beta, beta_d, qm, NULL);
+    co_leg_kinematics(&model, th, omega, beta + h, beta_d, qb, NULL);
+    co_leg_kinematics(&model, th, omega, beta - h, beta_d, qc, NULL);
+    for (int j = 0; j < 3; j++) {
+      const double dth = (qp[j] - qm[j]) / (2 * h), dbeta = (qb[j] - qc[j]) / (2 * h);
+      CHECK_CLOSE(qd[j], dth * omega + dbeta * beta_d, 1e-7 * (1.0 + fabs(qd[j])));
+    }
+    /* the admissible direction g = dq/dbeta at fixed crank, and qdd0: the accelerations at zero
+     * foot acceleration, from the rates along a motion at constant omega and beta_d */
+    kin k, kp, km;
+    CHECK(co_kinematics(&model, th, omega, 0.0, beta, beta_d, &k) == 0);
+    for (int j = 0; j < 3; j++) CHECK_CLOSE(k.g[j], (qb[j] - qc[j]) / (2 * h), 1e-7);
+    const double dt = 1e-6;
+    co_kinematics(&model, th + omega * dt, omega, 0.0, beta + beta_d * dt, beta_d, &kp);
+    co_kinematics(&model, th - omega * dt, omega, 0.0, beta - beta_d * dt, beta_d, &km);
+    for (int j = 0; j < 3; j++)
+      CHECK_CLOSE(k.qdd0[j], (kp.qd[j] - km.qd[j]) / (2 * dt), 1e-5 * (1.0 + fabs(k.qdd0[j])));
+  }
+}
+
+int main(void) {
+  setup();
+  test_closure();
+  test_rates();
+  return co_test_report("test_kinematics");
+}
