@@ -57,7 +57,8 @@ endif()
 # --- the Python extension chainopt._core ------------------------------------------------------
 if(CO_BUILD_PYEXT)
   find_package(Python 3.9 REQUIRED COMPONENTS Interpreter Development.Module NumPy)
-  python_add_library(_core MODULE WITH_SOABI ${CMAKE_CURRENT_SOURCE_DIR}/csrc/pyext/_coremodule.c)
+  file(GLOB CO_PYEXT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/csrc/pyext/*.c)
+  python_add_library(_core MODULE WITH_SOABI ${CO_PYEXT_SOURCES})
   target_link_libraries(_core PRIVATE chainopt_core Python::NumPy)
   target_include_directories(_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/csrc/core)
   # one wheel for numpy 1.x and 2.x: build against numpy >= 2 headers, target the 1.23 C API
