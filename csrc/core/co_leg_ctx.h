@@ -1,7 +1,8 @@
 /*
  * co_leg_ctx.h - the context of one leg's integration, shared by the driver (co_simulate.c), the
- * arrow linear solver (co_arrow.c) and the forward sensitivities (co_sens.c); private to the
- * core, and by the gradient driver (co_simulate_sens.c).  The sensitivities' per-leg state (struct leg_sens) is defined in co_sens.c only.
+ * arrow linear solver (co_arrow.c), the forward sensitivities (co_sens.c) and the gradient
+ * driver (co_simulate_sens.c); private to the core.  The sensitivities' per-leg state (struct
+ * leg_sens) is defined in co_sens.c only: the header includes none of these files.
  */
 #ifndef CHAINOPT_CO_LEG_CTX_H
 #define CHAINOPT_CO_LEG_CTX_H

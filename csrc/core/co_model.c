@@ -25,7 +25,7 @@ const char *co_domain_text(int code) {
   }
 }
 
-/* "name[i] = value unit must be finite and in [lo, hi] (doc)" (i < 0: a scalar) */
+/* "name[i] = value [unit] must be finite and in [lo, hi] (doc)" (i < 0: a scalar) */
 static int field_error(char *err, size_t errsz, const char *name, int i, double v,
                        const char *unit, const char *left, double lo, double hi,
                        const char *right, const char *doc) {
@@ -34,8 +34,8 @@ static int field_error(char *err, size_t errsz, const char *name, int i, double 
     snprintf(nm, sizeof nm, "%s[%d]", name, i);
   else
     snprintf(nm, sizeof nm, "%s", name);
-  return co_seterr(err, errsz, CO_ERR_MODEL, "%s = %g %s must be finite and in %s%g, %g%s (%s)",
-                   nm, v, unit, left, lo, hi, right, doc);
+  return co_seterr(err, errsz, CO_ERR_MODEL, "%s = %g%s%s must be finite and in %s%g, %g%s (%s)",
+                   nm, v, *unit ? " " : "", unit, left, lo, hi, right, doc);
 }
 
 int co_model_check(const co_model *m, char *err, size_t errsz) {

@@ -36,7 +36,8 @@ static void test_values(void) {
   CHECK_CLOSE(co_muscle_fv(0.0, NULL), 1.0, 1e-15);  /* isometric */
   CHECK_CLOSE(co_muscle_fv(-1.0, NULL), 0.0, 1e-14); /* maximal shortening velocity */
   CHECK_CLOSE(co_muscle_fv(1.0, NULL), CO_FV_AT_VMAX, 5e-4);
-  for (double v = -1.2; v <= 1.2; v += 0.05) CHECK_CLOSE(co_muscle_fv(v, NULL), fv_paper(v), 1e-13);
+  for (double v = -1.2; v <= 1.2; v += 0.05)
+    CHECK_CLOSE(co_muscle_fv(v, NULL), fv_paper(v), 1e-13);
   /* increasing */
   double prev = -HUGE_VAL;
   for (double v = -1.5; v <= 1.5; v += 0.01) {
@@ -47,8 +48,10 @@ static void test_values(void) {
 }
 
 static void test_inverse(void) {
-  for (double v = -1.0; v <= 1.0; v += 0.05) CHECK_CLOSE(co_muscle_fv_inverse(co_muscle_fv(v, NULL)), v, 1e-12);
-  for (double f = 0.0; f <= 1.75; f += 0.05) CHECK_CLOSE(co_muscle_fv(co_muscle_fv_inverse(f), NULL), f, 1e-12);
+  for (double v = -1.0; v <= 1.0; v += 0.05)
+    CHECK_CLOSE(co_muscle_fv_inverse(co_muscle_fv(v, NULL)), v, 1e-12);
+  for (double f = 0.0; f <= 1.75; f += 0.05)
+    CHECK_CLOSE(co_muscle_fv(co_muscle_fv_inverse(f), NULL), f, 1e-12);
 }
 
 static void test_derivative(void) {

@@ -22,9 +22,12 @@ static void setup(void) {
   model.hip[1] = -0.066;
   model.hip[2] = 0.083;
   /* path 0: pelvis -> femur (crosses the hip); path 1: pelvis -> tibia (hip and knee) */
-  const co_pathpt p0 = {CO_BODY_PELVIS, CO_PT_FIXED, {-0.12, 0.09, 0.07}, 0, 0, 0, 0, 0, {-1, -1, -1}};
-  const co_pathpt p1 = {CO_BODY_FEMUR, CO_PT_FIXED, {0.01, -0.17, 0.02}, 0, 0, 0, 0, 0, {-1, -1, -1}};
-  const co_pathpt p2 = {CO_BODY_TIBIA, CO_PT_FIXED, {0.03, -0.05, -0.01}, 0, 0, 0, 0, 0, {-1, -1, -1}};
+  const co_pathpt p0 = {CO_BODY_PELVIS, CO_PT_FIXED, {-0.12, 0.09, 0.07}, 0, 0, 0, 0, 0,
+                        {-1, -1, -1}};
+  const co_pathpt p1 = {CO_BODY_FEMUR, CO_PT_FIXED, {0.01, -0.17, 0.02}, 0, 0, 0, 0, 0,
+                        {-1, -1, -1}};
+  const co_pathpt p2 = {CO_BODY_TIBIA, CO_PT_FIXED, {0.03, -0.05, -0.01}, 0, 0, 0, 0, 0,
+                        {-1, -1, -1}};
   model.npath = 2;
   model.path[0].npts = 2;
   model.path[0].pt[0] = p0;

@@ -132,6 +132,7 @@ typedef struct co_model {
  * chainopt._core.Model) and co_model_check validates, each defined once here:
  *   X(name, kind, n, unit, lo, hi, bounds, doc)
  *   kind    REAL (double), INT (int) or VEC (double[n]); the spec key is the field's name
+ *   unit    SI unit of the value ("": dimensionless or an index)
  *   lo, hi, bounds  accepted range of the value (of every component of a VEC): bounds CC [lo, hi],
  *           CO [lo, hi), OC (lo, hi], OO (lo, hi); every value must also be finite.
  * The structured parts (com and knee_range, read into com[3][2] and knee_lo/knee_hi; splines,
@@ -140,8 +141,8 @@ typedef struct co_model {
   X(mass, VEC, 3, "kg", 0.0, HUGE_VAL, OO, "segment masses (thigh, shank, foot)")             \
   X(izz, VEC, 3, "kg m^2", 0.0, HUGE_VAL, OO, "segment moments of inertia about the COM")     \
   X(hip, VEC, 3, "m", -HUGE_VAL, HUGE_VAL, OO, "hip centre in the pelvis frame")              \
-  X(knee_tx, INT, 1, "-", 0, CO_MAX_SPL - 1, CC, "spline of the tibia origin x vs knee angle") \
-  X(knee_ty, INT, 1, "-", 0, CO_MAX_SPL - 1, CC, "spline of the tibia origin y vs knee angle") \
+  X(knee_tx, INT, 1, "", 0, CO_MAX_SPL - 1, CC, "spline of the tibia origin x vs knee angle") \
+  X(knee_ty, INT, 1, "", 0, CO_MAX_SPL - 1, CC, "spline of the tibia origin y vs knee angle") \
   X(ankle_in_tibia, VEC, 2, "m", -HUGE_VAL, HUGE_VAL, OO, "ankle centre in the tibia frame")  \
   X(calcn_in_talus, VEC, 3, "m", -HUGE_VAL, HUGE_VAL, OO, "calcaneus origin in the talus frame") \
   X(spindle_in_calcn, VEC, 2, "m", -HUGE_VAL, HUGE_VAL, OO,                                    \
@@ -152,17 +153,17 @@ typedef struct co_model {
   X(gravity, REAL, 1, "m/s^2", -HUGE_VAL, HUGE_VAL, OO, "gravity along -y of the world")      \
   X(tau_act, REAL, 1, "s", 0.0, HUGE_VAL, OO, "activation time constant")                     \
   X(tau_deact, REAL, 1, "s", 0.0, HUGE_VAL, OO, "deactivation time constant")                 \
-  X(tendon_strain, REAL, 1, "-", 0.0, HUGE_VAL, OO, "tendon strain at F0")                    \
-  X(fiber_damping, REAL, 1, "-", 0.0, HUGE_VAL, OO, "normalized fiber damping")               \
+  X(tendon_strain, REAL, 1, "", 0.0, HUGE_VAL, OO, "tendon strain at F0")                    \
+  X(fiber_damping, REAL, 1, "", 0.0, HUGE_VAL, OO, "normalized fiber damping")               \
   X(vmax, REAL, 1, "lopt/s", 0.0, HUGE_VAL, OO, "maximum contraction velocity")               \
   X(pennation_max, REAL, 1, "rad", 0.0, 1.5707963267948966, OO, "largest pennation angle")    \
-  X(lm_min, REAL, 1, "-", 0.0, 1.0, OO, "smallest normalized fiber length in the curves")     \
+  X(lm_min, REAL, 1, "", 0.0, 1.0, OO, "smallest normalized fiber length in the curves")     \
   X(cond_width, REAL, 1, "rad", 0.0, HUGE_VAL, CO, "half-width of the conditional-point blend") \
-  X(passive_model, INT, 1, "-", CO_PASSIVE_NONE, CO_PASSIVE_DAVY_AUDU, CC,                     \
+  X(passive_model, INT, 1, "", CO_PASSIVE_NONE, CO_PASSIVE_DAVY_AUDU, CC,                     \
     "passive joint moments (enum co_passive_model)")                                           \
   X(joint_damping, REAL, 1, "N m s/rad", 0.0, HUGE_VAL, CO, "viscous joint damping")          \
-  X(muscles_on, INT, 1, "-", 0, 1, CC, "1: muscles act")                                      \
-  X(passive_on, INT, 1, "-", 0, 1, CC, "1: passive joint moments act")                        \
+  X(muscles_on, INT, 1, "", 0, 1, CC, "1: muscles act")                                      \
+  X(passive_on, INT, 1, "", 0, 1, CC, "1: passive joint moments act")                        \
   X(pedal_angle0, REAL, 1, "rad", -HUGE_VAL, HUGE_VAL, OO, "foot angle in the world at t = 0") \
   X(pedal_rate0, REAL, 1, "rad/s", -HUGE_VAL, HUGE_VAL, OO, "foot angular velocity at t = 0")
 
