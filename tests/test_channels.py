@@ -35,7 +35,7 @@ def test_channels_land_in_their_fields():
     work integrals advance by the energy account's per-actuator work."""
     rider = chainopt.Rider.default()
     res = chainopt.simulate(rider, chainopt.paper_optimum(90), cadence_rpm=90, cycles=2,
-                            samples_per_cycle=400)
+                            samples_per_cycle=400, legs="both")
     n, na = res.time.size, rider.core.nact
     assert res.pedal_force.shape == (n, 2, 2) and res.joint_angles.shape == (n, 2, 3)
     assert res.moment_arms.shape == (n, 2, na, 3) and res.knee_intersegmental.shape == (n, 2, 2)
@@ -52,7 +52,7 @@ def test_channels_land_in_their_fields():
     k, _ = SIM._AC["wmt"]
     info_rec = chainopt._core.simulate(rider.core, res.ring.params, res.excitation_pattern.vector,
                                        90.0, cycles=2, samples_per_cycle=400, rtol=1e-5,
-                                       atol=1e-5)[1]
+                                       atol=1e-5, one_leg=0)[1]
     idx = SIM.NS + SIM.NA * np.arange(na) + k
     wmt = info_rec[:, :, idx]
     np.testing.assert_allclose(wmt[:, -1] - wmt[:, 400], res.energy.musculotendon_work_by_actuator,

@@ -1,5 +1,6 @@
-"""Steady cycles (``cycles="steady"``) and one leg where the symmetry holds (``legs="auto"``):
-the C core's options against the paper's fixed four revolutions of both legs."""
+"""Steady cycles (``cycles="steady"``) and one leg where the symmetry holds (``legs="auto"``),
+the default integration path, against the paper's fixed four revolutions of both legs
+(``cycles=4, legs="both"``)."""
 
 import numpy as np
 import pytest
@@ -21,8 +22,8 @@ def test_one_leg_equals_both_on_a_symmetric_ring(rider, ring):
     """The left leg half a cycle later: the power and the recorded left leg of the one-leg run
     against the two-leg run at rtol 1e-8.  Measured here: recorded channels within 1.3e-6 of
     each channel's range, power within 1e-6; the bounds are ten times those."""
-    kw = dict(cadence_rpm=90, rtol=1e-8, atol=1e-8, samples_per_cycle=100)
-    both = simulate(rider, ring, **kw)
+    kw = dict(cadence_rpm=90, rtol=1e-8, atol=1e-8, samples_per_cycle=100, cycles=4)
+    both = simulate(rider, ring, legs="both", **kw)
     one = simulate(rider, ring, legs="auto", **kw)
     assert both.stats["legs_integrated"] == 2 and one.stats["legs_integrated"] == 1
     assert one.mean_crank_power == pytest.approx(both.mean_crank_power, rel=1e-5)
@@ -67,11 +68,26 @@ def test_steady_settings_are_checked(rider):
                  record=False)
 
 
-def test_the_fixed_default_is_unchanged(rider):
-    """cycles=4 with both legs stays the paper's path: the golden reference within ten times
-    its measured error at rtol 1e-8."""
+def test_the_papers_path_stays_available(rider):
+    """cycles=4 with both legs is the paper's path: the golden reference (that path at rtol
+    1e-10) within ten times its measured error at rtol 1e-8."""
     r = simulate(rider, Chainring.circular(), cadence_rpm=90, rtol=1e-8, atol=1e-8,
-                 record=False)
-    assert r.cycles == 4 and r.stats["cycles"] == (4, 4)
+                 record=False, cycles=4, legs="both")
+    assert r.cycles == 4 and r.stats["cycles"] == (4, 4) and r.stats["legs_integrated"] == 2
     assert r.mean_crank_power == pytest.approx(golden.power("circular_90"),
                                                rel=golden.power_rel_tol(1e-8))
+
+
+def test_the_default_path_is_steady_with_one_leg(rider):
+    """simulate() without path arguments integrates steady revolutions of one leg on a
+    superellipse ring, both legs on a general one, and agrees with the paper's path (the golden
+    reference) within ten times the error measured at rtol 1e-8 (tests/data/golden.json: the
+    default path's error there includes the path difference, at most 2.8e-7 on the designs of
+    tools/path_accuracy.py)."""
+    r = simulate(rider, Chainring.circular(), cadence_rpm=90, rtol=1e-8, atol=1e-8,
+                 record=False)
+    assert r.stats["legs_integrated"] == 1 and 2 <= r.cycles <= 8 and all(r.stats["steady"])
+    assert r.mean_crank_power == pytest.approx(golden.power("circular_90"),
+                                               rel=golden.power_rel_tol(1e-8))
+    g = simulate(rider, rings.get("osymetric"), cadence_rpm=90, record=False)
+    assert g.stats["legs_integrated"] == 2

@@ -87,7 +87,7 @@ for rep in range(2):
     _core.simulate(m, ring, exc, 90.0, cycles=1, rtol=1e-3, atol=1e-3, samples_per_cycle=0,
                    linsolver=1)
     rejects(_core.simulate, m, ring, exc, 90.0, cycles=1, max_steps=10)
-    rejects(_core.simulate, m, ring, exc, 90.0, cycles=0)
+    rejects(_core.simulate, m, ring, exc, 90.0, cycles=0, steady=(1, 8, 1e-4))
     rejects(_core.simulate, m, ring, np.r_[exc[:-1], np.inf], 90.0)
     rings = np.array([ring, chainopt.Chainring.circular().params, ring])
     excs = np.array([exc, exc, exc])

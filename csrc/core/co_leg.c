@@ -29,9 +29,12 @@ static int leg_muscles(const co_model *m, const co_legin *in, const double *y, c
                        const pose *P, double *ydot, co_legout *out, double Qm[3], int *wpen,
                        int *wlm) {
   const int na = m->nact;
+  /* one excitation per group (eq. 1), shared by the group's actuators */
+  double ug[CO_NGROUP];
+  for (int g = 0; g < CO_NGROUP; g++) ug[g] = co_excitation(in->exc + 4 * g, in->phase);
   for (int i = 0; i < na; i++) {
     const co_actuator *ac = &m->act[i];
-    const double u = co_excitation(in->exc + 4 * ac->group, in->phase);
+    const double u = ug[ac->group];
     const double a = y[2 + i], lm = y[2 + na + i];
     if (!isfinite(a) || !isfinite(lm)) return 4;
     double dL[3];
@@ -41,7 +44,7 @@ static int leg_muscles(const co_model *m, const co_legin *in, const double *y, c
     double ft = 0.0, pmt = 0.0;
     mus ms = {0};
     if (m->muscles_on) {
-      co_muscle_state(m, ac, a, lm, lmt, &ms);
+      co_muscle_state(m, ac, a, lm, lmt, in->wfib ? in->wfib + i : NULL, &ms);
       ft = ms.ft;
       *wpen += ms.warn_penn;
       *wlm += ms.warn_lm;

@@ -26,11 +26,12 @@ typedef struct leg_ctx {
   long nrhs_jac;
   int last_domain;     /* last domain error of the RHS (co_leg_eval code) */
   double last_domain_t;
-  char msg[400];
+  char msg[256];       /* the last CVODE message (they are shorter) */
   /* arrow solver factors */
   double *d, *e; /* arrow solver: the muscle rows' beta and beta_dot columns over ll */
   double S[2][2], det;
   double *ytmp, *ftmp;
+  double *wfib;        /* na warm starts of the fiber solves (co_legin.wfib) */
   co_legout out;
   struct leg_sens *sens; /* forward sensitivities (co_simulate_sens), NULL otherwise */
 } leg_ctx;

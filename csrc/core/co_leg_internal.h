@@ -72,6 +72,6 @@ typedef struct mus {
 /* tendon force, fiber velocity and their derivatives of actuator ac at activation a,
  * normalized fiber length lm and musculotendon length lmt */
 void co_muscle_state(const co_model *m, const co_actuator *ac, double a, double lm, double lmt,
-                     mus *o);
+                     double *wstart, mus *o);
 
 #endif

@@ -205,7 +205,7 @@ void co_passive_moments(int model, const double q[3], const double qd[3], double
  * solved for v by safeguarded Newton (the left side is increasing in v for beta_d > 0).
  * ------------------------------------------------------------------------------------------- */
 void co_muscle_state(const co_model *m, const co_actuator *ac, double a, double lm,
-                     double lmt, mus *o) {
+                     double lmt, double *wstart, mus *o) {
   o->warn_penn = o->warn_lm = 0;
   const double ac_ = co_clip(a, 0.0, 1.0);
   if (lm < m->lm_min) {
@@ -243,32 +243,53 @@ void co_muscle_state(const co_model *m, const co_actuator *ac, double a, double 
    * F is strictly decreasing (d1, d2 < 0), convex for w < 0 and concave for w > 0; Newton from
    * the undamped inverse, kept inside a bracket (derived). */
   const double d1 = CO_FV_D1, d2 = CO_FV_D2, d3 = CO_FV_D3, d4 = CO_FV_D4; /* co_model.h */
-  /* initial guess: the undamped inverse, or the damping-dominated solution with f_V at its
-   * nearer bound (0, or f_V(+1) once the target is above 0.9 A), whichever leaves the smaller
-   * residual; the undamped inverse is clipped just inside (0, f_V(+1)) */
-  double w = asinh(d2 * (target - A * (target > 0.9 * A ? CO_FV_AT_VMAX : 0.0)) / beta + d3);
-  if (A > 1e-6) {
-    const double wu = (co_clip(target / A, 1e-3, CO_FV_GUESS_MAX) - d4) / d1;
-    const double Fu = A * (d1 * wu + d4) + beta * (sinh(wu) - d3) / d2 - target;
-    const double Fd = A * (d1 * w + d4) + beta * (sinh(w) - d3) / d2 - target;
-    if (fabs(Fu) < fabs(Fd)) w = wu;
+  double w, sh, ch; /* sinh w and cosh w from one exponential: (e -+ 1/e) / 2 */
+  if (wstart && fabs(*wstart) < 30.0) { /* false for NaN */
+    /* warm start: this actuator's previous solve (co_legin.wfib); the start changes only the
+     * iteration count, the safeguarded Newton below converges from any finite start */
+    w = *wstart;
+    const double e0 = exp(w);
+    sh = 0.5 * (e0 - 1.0 / e0);
+    ch = 0.5 * (e0 + 1.0 / e0);
+  } else {
+    /* cold start: the undamped inverse, or the damping-dominated solution with f_V at its
+     * nearer bound (0, or f_V(+1) once the target is above 0.9 A), whichever leaves the
+     * smaller residual; the undamped inverse is clipped just inside (0, f_V(+1)) */
+    w = asinh(d2 * (target - A * (target > 0.9 * A ? CO_FV_AT_VMAX : 0.0)) / beta + d3);
+    const double e0 = exp(w);
+    sh = 0.5 * (e0 - 1.0 / e0);
+    ch = 0.5 * (e0 + 1.0 / e0);
+    if (A > 1e-6) {
+      const double wu = (co_clip(target / A, 1e-3, CO_FV_GUESS_MAX) - d4) / d1;
+      const double eu = exp(wu), shu = 0.5 * (eu - 1.0 / eu);
+      const double Fu = A * (d1 * wu + d4) + beta * (shu - d3) / d2 - target;
+      const double Fd = A * (d1 * w + d4) + beta * (sh - d3) / d2 - target;
+      if (fabs(Fu) < fabs(Fd)) {
+        w = wu;
+        sh = shu;
+        ch = 0.5 * (eu + 1.0 / eu);
+      }
+    }
   }
-  double wl = -HUGE_VAL, wh = HUGE_VAL, sh = sinh(w), ch = cosh(w);
+  double wl = -HUGE_VAL, wh = HUGE_VAL;
   for (int it = 0; it < 60; it++) {
     const double F = A * (d1 * w + d4) + beta * (sh - d3) / d2 - target;
     const double dF = A * d1 + beta * ch / d2;
     const double step = -F / dF;
     if (fabs(step) <= 1e-12 * (1.0 + fabs(w))) {
       w += step;
-      sh = sinh(w);
-      ch = cosh(w);
+      const double e = exp(w);
+      sh = 0.5 * (e - 1.0 / e);
+      ch = 0.5 * (e + 1.0 / e);
       break;
     }
     if (F > 0)
       wl = w;
     else
       wh = w;
-    double wn = w + step;
+    /* at most 4 units of w per step (sinh w changes by e^4 at most): a start far from the
+     * root (a warm start from another state) would otherwise step into overflow */
+    double wn = w + co_clip(step, -4.0, 4.0);
     if (!(wn > wl && wn < wh)) {
       if (isfinite(wl) && isfinite(wh))
         wn = 0.5 * (wl + wh);
@@ -280,6 +301,10 @@ void co_muscle_state(const co_model *m, const co_actuator *ac, double a, double 
     sh = 0.5 * (e - 1.0 / e);
     ch = 0.5 * (e + 1.0 / e);
   }
+  /* the solution is the next start only when it is an ordinary one: a state far outside the
+   * model (a difference-quotient probe can stretch a tendon to 1e22 F0) gives w ~ -1e7, from
+   * which the next solve would start in overflow */
+  if (wstart) *wstart = (fabs(w) < 30.0) ? w : NAN;
   const double v = (sh - d3) / d2;
   const double fv = d1 * w + d4;
   const double dfv = d1 * d2 / ch; /* d f_V / d v */
@@ -302,7 +327,7 @@ void co_muscle_state(const co_model *m, const co_actuator *ac, double a, double 
 void co_muscle_force(const co_model *m, int k, double a, double lm, double lmt, double *ft,
                      double *v) {
   mus o;
-  co_muscle_state(m, &m->act[k], a, lm, lmt, &o);
+  co_muscle_state(m, &m->act[k], a, lm, lmt, NULL, &o);
   if (ft) *ft = o.ft;
   if (v) *v = o.v;
 }

@@ -38,6 +38,7 @@ void co_leg_input(const leg_ctx *c, double t, co_legin *in) {
   in->alpha = al;
   in->phase = t / c->crank->period + c->phase_off;
   in->exc = c->opt->exc;
+  in->wfib = c->wfib;
 }
 
 static int rhs(sunrealtype t, N_Vector y, N_Vector ydot, void *ud) {
@@ -123,7 +124,7 @@ static int leg_setup(leg_run *r, const co_model *m, const co_crank *crank, const
   memset(r, 0, sizeof *r);
   leg_ctx *c = (leg_ctx *)calloc(1, sizeof(leg_ctx));
   if (!c) return co_seterr(err, errsz, CO_ERR_NOMEM, "out of memory (leg workspace)");
-  work = (double *)calloc((size_t)(2 * na + 2 * ny + 8), sizeof(double));
+  work = (double *)calloc((size_t)(3 * na + 2 * ny + 8), sizeof(double));
   if (!work) {
     status = co_seterr(err, errsz, CO_ERR_NOMEM, "out of memory (leg workspace)");
     goto done;
@@ -139,6 +140,8 @@ static int leg_setup(leg_run *r, const co_model *m, const co_crank *crank, const
   c->e = work + na;
   c->ytmp = work + 2 * na;
   c->ftmp = work + 2 * na + ny;
+  c->wfib = work + 2 * na + 2 * ny + 8;
+  for (int i = 0; i < na; i++) c->wfib[i] = NAN;
 
   if (co_sun_context_create(&ctx)) {
     status = co_seterr(err, errsz, CO_ERR_CVODE, "SUNContext_Create failed");
@@ -396,7 +399,7 @@ static void leg_statistics(const leg_run *r, const co_model *m, const co_simopts
     const size_t mat = opt->linsolver == CO_LS_DENSE
                            ? sizeof(double) * (size_t)ny * (size_t)ny + sizeof(double *) * (size_t)ny
                            : 2 * co_arrow_mat_bytes(na, ny);
-    size_t own = sizeof(leg_ctx) + sizeof(double) * (size_t)(2 * na + 2 * ny + 8) +
+    size_t own = sizeof(leg_ctx) + sizeof(double) * (size_t)(3 * na + 2 * ny + 8) +
                  2 * sizeof(double) * (size_t)ny + mat;
     if (ss) own += co_sens_bytes(ny, ss->ns);
     res->workspace_bytes[leg] = (long)own + (lrw + lrls) * (long)sizeof(sunrealtype) +
@@ -490,8 +493,12 @@ int co_simulate(const co_model *m, const co_ring *ring, const co_simopts *opt, d
     const double left_phase = ring->kind == CO_RING_SUPERELLIPSE
                                   ? 0.5
                                   : co_crank_time_at(crank, CO_PI) / crank->period;
-    const int one = co_one_leg_applies(ring, opt);
+    int one = co_one_leg_applies(ring, opt);
     st = co_simulate_leg(m, crank, opt, 0, left_phase, one, rec, res, NULL, NULL, err, errsz);
+    /* The left leg is the right one half a cycle later only once the motion is periodic: where
+     * steady cycles did not settle (a transient slower than cycles_max revolutions, or a motion
+     * that alternates from revolution to revolution), the left leg is integrated after all. */
+    if (!st && one && opt->cycles == 0 && !res->steady[0]) one = 0;
     if (!st && one) {
       co_left_from_right(m, opt, res, rec);
     } else if (!st) {

@@ -95,12 +95,22 @@ int co_simulate_sens(const co_model *m, const co_ring *ring, const co_simopts *o
       jobs[leg].leg = leg;
       jobs[leg].left_phase = left_phase;
     }
-    const int one = co_one_leg_applies(&base, &o);
+    int one = co_one_leg_applies(&base, &o);
+    co_simopts o1 = o; /* the left leg after an unsettled right one: as many revolutions */
     if (one) {
       leg_job_run(&jobs[0]);
       merge_leg(&jobs[0], res, sres);
-      co_left_from_right(m, &o, res, NULL);
-      memcpy(sres->leg_grad[1], sres->leg_grad[0], sizeof sres->leg_grad[0]);
+      if (!jobs[0].status && o.cycles == 0 && !jobs[0].res.steady[0]) {
+        /* not periodic yet, so no symmetry (as in co_simulate): integrate the left leg */
+        one = 0;
+        o1.cycles_min = o1.cycles_max = jobs[0].res.cycles[0];
+        jobs[1].opt = &o1;
+        leg_job_run(&jobs[1]);
+        merge_leg(&jobs[1], res, sres);
+      } else {
+        co_left_from_right(m, &o, res, NULL);
+        memcpy(sres->leg_grad[1], sres->leg_grad[0], sizeof sres->leg_grad[0]);
+      }
     } else {
       pthread_t th;
       const int threaded =

@@ -337,7 +337,7 @@ static PyObject *Model_leg_eval(ModelObject *self, PyObject *args) {
     Py_DECREF(y);
     return NULL;
   }
-  co_legin in = {v[0], v[1], v[2], v[3], exc};
+  co_legin in = {v[0], v[1], v[2], v[3], exc, NULL};
   co_legout *out = (co_legout *)PyMem_RawMalloc(sizeof(co_legout));
   PyArrayObject *yd = new_array1d(ny);
   if (!out || !yd) {
@@ -426,7 +426,7 @@ static PyObject *Model_rhs_time(ModelObject *self, PyObject *args) {
     Py_DECREF(y);
     return PyErr_NoMemory();
   }
-  co_legin in = {v[0], v[1], v[2], v[3], exc};
+  co_legin in = {v[0], v[1], v[2], v[3], exc, NULL};
   const double *yp = PyArray_DATA(y);
   double dt;
   Py_BEGIN_ALLOW_THREADS struct timespec t0, t1;

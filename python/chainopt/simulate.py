@@ -1,14 +1,22 @@
 """Forward-dynamic simulation of the rider on an isokinetic ergometer (Rankin & Neptune 2008,
-sec. 2.2 and 2.4): ``simulate(rider, ring, excitation, cadence_rpm=90, cycles=4)``.
+sec. 2.2 and 2.4): ``simulate(rider, ring, excitation, cadence_rpm=90)``.
 
-Both legs are integrated in C (SUNDIALS CVODES, BDF) with the GIL released.  The crank motion is
+The legs are integrated in C (SUNDIALS CVODES, BDF) with the GIL released.  The crank motion is
 prescribed by the chainring (eq. 3); the left crank is half a revolution behind the right and,
 being the same rigid crank, turns at the speed the ring sets for the right crank's angle.  Each
 leg's excitation pattern starts when its own crank passes top dead centre: for the left leg half
 a cycle later on a centrally symmetric ring (every superellipse of eq. 2), at t(pi) otherwise
-(e.g. an eccentric circle, where the two half-revolutions take unequal times).  By default four
-revolutions are simulated from the initial state documented in :class:`SimResult` and the fourth
-is analysed, as in the paper.
+(e.g. an eccentric circle, where the two half-revolutions take unequal times).
+
+Integration path.  By default (``cycles="steady"``, ``legs="auto"``) revolutions are integrated
+until the mean crank power has settled (:data:`STEADY_CYCLES`) and the last one is analysed; on a
+centrally symmetric ring with the left excitation half a cycle after the right (every superellipse
+ring with the default excitation layout) only the right leg is integrated and the left leg's
+series is the right one's shifted by half a cycle.  The paper's path -- four revolutions from the
+initial state below, the fourth analysed, both legs integrated -- is ``cycles=4, legs="both"``.
+The default is the faster of the two at the same accuracy: against the paper's path at rtol
+1e-9 it differs by at most 2.8e-7 on the designs of ``tools/path_accuracy.py`` (docs/model.md,
+"Integration"), far below the integration error of either path at the default rtol 1e-5.
 
 Initial state (both legs): foot at the world angle ``rider.pedal_angle0_deg`` turning at
 ``rider.pedal_rate0``; activations equal to the excitations at t = 0; fiber lengths in static
@@ -203,20 +211,30 @@ class SimResult:
 
 LINEAR_SOLVERS = {"arrow": 0, "dense": 1}
 
+#: the C core's simulation defaults (CO_SIMOPT_LIST, csrc/include/chainopt/co_model.h), the one
+#: set every simulating function reads: tolerances, the steady-cycle settings, one leg
+SIMOPT_DEFAULTS = dict(_core.SIMOPT_DEFAULTS)
+#: CVODE rtol = atol of simulate, the optimizers' evaluations and studies (the C default)
+DEFAULT_RTOL = SIMOPT_DEFAULTS["rtol"]
 #: ``cycles="steady"``: (fewest, most revolutions, tolerance): revolutions are integrated until
 #: the mean powers of the last two agree to ``tolerance`` of the last, |P_k - P_(k-1)| <=
-#: tol |P_k|, and the last is analysed.  Measured (circular and Rankin & Neptune rings at
-#: 60/90/120 rpm, default excitation, one leg, against 6 revolutions at rtol 1e-9): at rtol 1e-5
-#: a tolerance of 1e-4 stops after 3-4 revolutions within 4.7e-5 of the reference; 2e-5 is
-#: below the revolution-to-revolution scatter of the integration at rtol 1e-5 and runs to the
-#: cap at 90 rpm, while at rtol 1e-6 it stops after 3-5 within 1.8e-5.
-STEADY_CYCLES = (2, 8, 1e-4)
+#: tol |P_k|, and the last is analysed (the C defaults cycles_min, cycles_max, cycle_tol).
+#: Measured (``tools/path_accuracy.py``, docs/model.md "Integration"): at rtol 1e-5 a tolerance
+#: of 1e-4 stops after 3-4 revolutions on the bench cases and stays within the integration
+#: error of the paper's 4 revolutions; 2e-5 is below the revolution-to-revolution scatter of
+#: the integration at rtol 1e-5, runs more revolutions and often to the cap.
+STEADY_CYCLES = (SIMOPT_DEFAULTS["cycles_min"], SIMOPT_DEFAULTS["cycles_max"],
+                 SIMOPT_DEFAULTS["cycle_tol"])
+#: the default ``cycles``: "steady" (the C default cycles = 0), or the C default count
+DEFAULT_CYCLES = "steady" if SIMOPT_DEFAULTS["cycles"] == 0 else SIMOPT_DEFAULTS["cycles"]
 #: ``legs``: "both" integrates both legs; "auto" integrates the right leg only where the left
 #: leg's motion is the right one's half a cycle later (a superellipse ring, centrally symmetric,
 #: with the left excitation half a cycle after the right) and takes the left leg from it; both
 #: otherwise.  One leg takes half the time; the left leg's analysed cycle then equals the right
 #: one's, where integrating it gives a value within 1.3e-6 (recorded series, rtol 1e-8, 4 cycles).
 LEGS = ("both", "auto")
+#: the default ``legs`` (the C default one_leg)
+DEFAULT_LEGS = "auto" if SIMOPT_DEFAULTS["one_leg"] else "both"
 
 #: largest CVODE rtol and atol the API accepts (simulate, gradient, optimize, studies).  Measured
 #: (``tools/accuracy_scan.py`` and the six cases of ``bench/bench_tolerance.py``: circular and
@@ -255,19 +273,26 @@ def check_tolerances(rtol, atol, *, rtol_name="rtol", atol_name="atol") -> tuple
 
 
 def simulate(rider: Rider, ring: Chainring, excitation: Excitation | None = None,
-             cadence_rpm: float = 90.0, cycles: int = 4, *, mode: str = "chainline",
-             rtol: float = 1e-5, atol: float = 1e-5, samples_per_cycle: int = 100,
+             cadence_rpm: float = 90.0, cycles: int | str = DEFAULT_CYCLES, *,
+             mode: str = "chainline",
+             rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_RTOL,
+             samples_per_cycle: int = 100,
              max_steps: int = 200000, linear_solver: str = "arrow", nodes: int = 512,
-             run_angle_deg: float = 0.0, record: bool = True, legs: str = "both",
-             steady=STEADY_CYCLES) -> SimResult:
-    """Simulate ``cycles`` crank revolutions of both legs and analyse the last one.
+             run_angle_deg: float = 0.0, record: bool = True, legs: str = DEFAULT_LEGS,
+             steady=None) -> SimResult:
+    """Simulate crank revolutions of both legs until the power has settled (or ``cycles`` of
+    them) and analyse the last one.
 
     ``rider``: :class:`Rider`; ``ring``: :class:`Chainring` of either kind; ``excitation``:
-    :class:`Excitation` (default pattern if None); ``cadence_rpm`` mean cadence; ``cycles``: a
-    number of revolutions (the paper's 4 by default), or ``"steady"``: until the mean power has
-    settled (``steady`` = (fewest, most, tolerance), :data:`STEADY_CYCLES`; the count that ran
-    is ``SimResult.cycles``); ``legs``: ``"both"`` (default) or ``"auto"`` (one leg where the
-    symmetry holds, :data:`LEGS`; ``stats["legs_integrated"]`` says which); ``mode``
+    :class:`Excitation` (default pattern if None); ``cadence_rpm`` mean cadence; ``cycles``:
+    ``"steady"`` (default): until the mean power has settled (``steady`` = (fewest, most,
+    tolerance), :data:`STEADY_CYCLES` if None; the count that ran is ``SimResult.cycles``,
+    ``stats["steady"]`` whether it settled), or a number of revolutions (the paper's path: 4);
+    ``legs``: ``"auto"`` (default: one leg where the symmetry holds and, in steady mode, the
+    power settled, :data:`LEGS`; ``stats["legs_integrated"]`` says which) or ``"both"``.  With
+    the defaults a simulation runs at most the paper's 4 revolutions, and where the power has not
+    settled by then it is the paper's path; the paper's path itself is ``cycles=4,
+    legs="both"``; ``mode``
     effective-radius definition ('chainline' or 'paper'); ``rtol``, ``atol`` CVODE tolerances
     (atol on angles [rad], activations and normalized fiber lengths; x10 on rates, x1000 on work
     integrals [J]), each at most :data:`RTOL_MAX` / :data:`ATOL_MAX` = 1e-4; ``linear_solver``
@@ -278,7 +303,8 @@ def simulate(rider: Rider, ring: Chainring, excitation: Excitation | None = None
     :class:`ModelError` for what the model cannot do (e.g. a seating the leg cannot reach) and
     ValueError/TypeError for bad arguments.  Warns (:class:`ChainoptWarning`) when the energy
     residual of the analysed cycle (:attr:`SimResult.energy_residual`) exceeds
-    :data:`ENERGY_RESIDUAL_MAX`, or when the muscles reached model limits.
+    :data:`ENERGY_RESIDUAL_MAX`, when the muscles reached model limits, or, with ``steady``
+    given, when the power did not settle.
     """
     if not isinstance(rider, Rider):
         raise TypeError(f"rider must be a chainopt.Rider, got {type(rider).__name__}")
@@ -292,7 +318,7 @@ def simulate(rider: Rider, ring: Chainring, excitation: Excitation | None = None
     cadence_rpm = V.real("cadence_rpm", cadence_rpm, lo=0, lo_open=True, hi=400.0)
     if isinstance(cycles, str):
         V.choice("cycles", cycles, ("steady",))
-        cmin, cmax, ctol = steady
+        cmin, cmax, ctol = STEADY_CYCLES if steady is None else steady
         cmin = V.integer("steady[0] (fewest cycles)", cmin, lo=2, hi=1000)
         cmax = V.integer("steady[1] (most cycles)", cmax, lo=cmin, hi=1000)
         ctol = V.real("steady[2] (tolerance)", ctol, lo=0, lo_open=True, hi=1, hi_open=True)
@@ -342,7 +368,7 @@ def simulate(rider: Rider, ring: Chainring, excitation: Excitation | None = None
     stats["cycles"] = tuple(info["cycles"])
     stats["steady"] = tuple(bool(v) for v in info["steady"])
     stats["legs_integrated"] = info["legs_integrated"]
-    if ccode == 0 and not all(stats["steady"]):
+    if ccode == 0 and steady is not None and not all(stats["steady"]):
         legs_off = " and ".join(n for n, ok in zip(("right", "left"), stats["steady"]) if not ok)
         warnings.warn(f"the {legs_off} leg's mean crank power had not settled to "
                       f"{steady_arg[2]:g} after {stats['cycles'][0]} revolutions (cycles="

@@ -68,17 +68,17 @@ static void test_derivatives(void) {
   for (size_t c = 0; c < sizeof cases / sizeof cases[0]; c++) {
     const double a = cases[c][0], lm = cases[c][1], lmt = cases[c][2];
     mus o, p, q;
-    co_muscle_state(&model, ac, a, lm, lmt, &o);
+    co_muscle_state(&model, ac, a, lm, lmt, NULL, &o);
     const double h = 1e-6;
-    co_muscle_state(&model, ac, a + h, lm, lmt, &p);
-    co_muscle_state(&model, ac, a - h, lm, lmt, &q);
+    co_muscle_state(&model, ac, a + h, lm, lmt, NULL, &p);
+    co_muscle_state(&model, ac, a - h, lm, lmt, NULL, &q);
     CHECK_CLOSE(o.dv_da, (p.v - q.v) / (2 * h), 1e-6 * (1.0 + fabs(o.dv_da)));
-    co_muscle_state(&model, ac, a, lm + h, lmt, &p);
-    co_muscle_state(&model, ac, a, lm - h, lmt, &q);
+    co_muscle_state(&model, ac, a, lm + h, lmt, NULL, &p);
+    co_muscle_state(&model, ac, a, lm - h, lmt, NULL, &q);
     CHECK_CLOSE(o.dv_dlm, (p.v - q.v) / (2 * h), 1e-6 * (1.0 + fabs(o.dv_dlm)));
     CHECK_CLOSE(o.dft_dlm, (p.ft - q.ft) / (2 * h), 1e-6 * (1.0 + fabs(o.dft_dlm)));
-    co_muscle_state(&model, ac, a, lm, lmt + h, &p);
-    co_muscle_state(&model, ac, a, lm, lmt - h, &q);
+    co_muscle_state(&model, ac, a, lm, lmt + h, NULL, &p);
+    co_muscle_state(&model, ac, a, lm, lmt - h, NULL, &q);
     CHECK_CLOSE(o.dv_dlmt, (p.v - q.v) / (2 * h), 1e-6 * (1.0 + fabs(o.dv_dlmt)));
     CHECK_CLOSE(o.dft_dlmt, (p.ft - q.ft) / (2 * h), 1e-6 * (1.0 + fabs(o.dft_dlmt)));
   }
@@ -95,10 +95,47 @@ static void test_equilibrium(void) {
   }
 }
 
+/* The warm start (co_legin.wfib) changes only the iteration count: from the previous solution
+ * of a neighbouring state, from a far one, or from a poisoned start (NaN, or a |w| >= 30 that
+ * an out-of-model probe leaves) the solve reaches the cold solve's velocity; an out-of-model
+ * state stores NaN so that the next solve starts cold. */
+static void test_warm_start(void) {
+  const co_actuator *ac = &model.act[0];
+  const double cases[][3] = {{0.4, 0.9, 0.33}, {0.8, 1.1, 0.345}, {0.02, 1.2, 0.36},
+                             {0.95, 0.8, 0.32}, {0.6, 1.0, 0.30}};
+  const double starts[] = {NAN, 0.0, -3.0, 4.0, 29.0, -29.0, 1e7, -1e7};
+  for (size_t c = 0; c < sizeof cases / sizeof cases[0]; c++) {
+    mus cold, warm;
+    co_muscle_state(&model, ac, cases[c][0], cases[c][1], cases[c][2], NULL, &cold);
+    for (size_t s = 0; s < sizeof starts / sizeof starts[0]; s++) {
+      double w = starts[s];
+      co_muscle_state(&model, ac, cases[c][0], cases[c][1], cases[c][2], &w, &warm);
+      CHECK_CLOSE(warm.v, cold.v, 1e-11 * (1.0 + fabs(cold.v)));
+      CHECK_CLOSE(warm.ft, cold.ft, 0.0);
+      CHECK_CLOSE(warm.dv_dlm, cold.dv_dlm, 1e-9 * (1.0 + fabs(cold.dv_dlm)));
+      CHECK(fabs(w) < 30.0); /* an ordinary state stores its solution */
+    }
+    /* a chain of neighbouring states, each starting from the last solution */
+    double w = NAN;
+    for (int k = 0; k < 20; k++) {
+      const double lmt = cases[c][2] * (1.0 + 1e-3 * k);
+      co_muscle_state(&model, ac, cases[c][0], cases[c][1], lmt, NULL, &cold);
+      co_muscle_state(&model, ac, cases[c][0], cases[c][1], lmt, &w, &warm);
+      CHECK_CLOSE(warm.v, cold.v, 1e-11 * (1.0 + fabs(cold.v)));
+    }
+  }
+  /* a tendon stretched far outside the model: the stored start is NaN */
+  double w = 0.0;
+  mus o;
+  co_muscle_state(&model, ac, 0.01, 1.0, 0.5 + 40 * ac->lts, &w, &o);
+  CHECK(isnan(w));
+}
+
 int main(void) {
   setup();
   test_balance();
   test_derivatives();
   test_equilibrium();
+  test_warm_start();
   return co_test_report("test_fiber");
 }

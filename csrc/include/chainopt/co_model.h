@@ -258,6 +258,8 @@ typedef struct co_legin {
   double theta, omega, alpha;   /* crank angle of this leg's crank (0 = its TDC) */
   double phase;                 /* time / period of this leg's excitation pattern */
   const double *exc;            /* CO_NEXC excitation parameters */
+  double *wfib; /* per actuator: the last fiber solve's w = asinh(d2 v + d3) (co_muscle_state),
+                 * the next one's start, NaN for a cold start; NULL: every solve starts cold */
 } co_legin;
 
 /* Evaluate ydot (may be NULL) and outputs (may be NULL).  Returns 0, or a positive code if the
@@ -305,15 +307,20 @@ double co_muscle_equilibrium(const co_model *m, int k, double a, double lmt);
  *            cycles_max and cycle_tol come together as steady=(cycles_min, cycles_max, cycle_tol))
  * Steady cycles (cycles == 0): revolutions are integrated until the mean power of the last two
  * differs by at most cycle_tol of the last, |P_k - P_(k-1)| <= cycle_tol |P_k|, with at least
- * cycles_min (>= 2) and at most cycles_max of them; the last one is analysed.  Their defaults
- * (0) mean "not given": steady mode needs all three.
+ * cycles_min (>= 2) and at most cycles_max of them; the last one is analysed.  The defaults
+ * (steady, 2, 4, 1e-4, one leg) are the default integration path that chainopt.simulate reads
+ * (docs/model.md, "Integration": its accuracy against the paper's 4 revolutions of both legs):
+ * at most the paper's 4 revolutions, fewer where the power has settled; cycles = 4 with
+ * one_leg = 0 is the paper's path.
  * one_leg = 1: where the symmetry holds (a superellipse ring, centrally symmetric, and the left
  * excitation half a cycle after the right), integrate the right leg only and take the left
- * leg's analysed cycle, and its recorded series, from the right leg half a cycle later. */
+ * leg's analysed cycle, and its recorded series, from the right leg half a cycle later; in
+ * steady mode only when the right leg's power settled (a motion that is not yet periodic has
+ * no such symmetry), otherwise both legs are integrated. */
 #define CO_SIMOPT_LIST(X)                                                                      \
   X(cadence_rpm, double, REAL, 90.0, 0.0, HUGE_VAL, OO, 1, NONE, "mean cadence [rpm]")        \
-  X(cycles, int, INT, 4, 0, 1000, CC, 1, ALL,                                                  \
-    "crank revolutions simulated, the last analysed; 0: steady cycles")                       \
+  X(cycles, int, INT, 0, 0, 1000, CC, 1, ALL,                                                  \
+    "crank revolutions simulated, the last analysed; 0 (default): steady cycles")             \
   X(mode, co_radius_mode, MODE, CO_RADIUS_CHAINLINE, CO_RADIUS_PAPER, CO_RADIUS_CHAINLINE, CC, \
     1, ALL, "effective radius definition")                                                    \
   X(run_angle, double, REAL, 0.0, -HUGE_VAL, HUGE_VAL, OO, 1, ALL,                             \
@@ -329,14 +336,14 @@ double co_muscle_equilibrium(const co_model *m, int k, double a, double lmt);
     "recorded samples per revolution (0: no time series)")                                    \
   X(linsolver, int, INT, CO_LS_ARROW, CO_LS_ARROW, CO_LS_DENSE, CC, 1, SIM,                    \
     "linear solver (enum co_linsolver: 0 arrow, 1 dense)")                                    \
-  X(cycles_min, int, INT, 0, 2, 1000, CC, opt->cycles == 0, NONE,                              \
+  X(cycles_min, int, INT, 2, 2, 1000, CC, opt->cycles == 0, NONE,                              \
     "steady cycles: fewest revolutions")                                                      \
-  X(cycles_max, int, INT, 0, 2, 1000, CC, opt->cycles == 0, NONE,                              \
+  X(cycles_max, int, INT, 4, 2, 1000, CC, opt->cycles == 0, NONE,                              \
     "steady cycles: most revolutions (>= cycles_min)")                                        \
-  X(cycle_tol, double, REAL, 0.0, 0.0, 1.0, OO, opt->cycles == 0, NONE,                        \
+  X(cycle_tol, double, REAL, 1e-4, 0.0, 1.0, OO, opt->cycles == 0, NONE,                       \
     "steady cycles: relative change of the mean power")                                       \
-  X(one_leg, int, INT, 0, 0, 1, CC, 1, ALL,                                                    \
-    "1: integrate one leg where the legs' symmetry holds")
+  X(one_leg, int, INT, 1, 0, 1, CC, 1, ALL,                                                    \
+    "1 (default): integrate one leg where the legs' symmetry holds; 0: both legs")
 
 #define CO_SIMOPT_FIELD_(name, type, parse, def, lo, hi, bounds, when, kw, doc) type name;
 typedef struct co_simopts {
