@@ -77,10 +77,11 @@ for _ in range({n}):
 """
 
 
-def perf_shares(args, n=60):
+def perf_shares(args, n=150):
     """Shares of a default-path simulation's time by library and by function, from ``perf
-    record`` of a child process running ``n`` of them (the child's start-up, ~1 s of Python
-    imports, is in the Python share).  Skipped when perf is not installed or not permitted."""
+    record`` of a child process running ``n`` of them (the child's start-up, about 1 s of Python
+    imports against 5-10 s of simulations, is in the Python share).  Skipped when perf is not
+    installed or not permitted."""
     import shutil
     import subprocess
     import sys
@@ -106,7 +107,7 @@ def perf_shares(args, n=60):
             for line in rep.stdout.splitlines():
                 parts = line.split()
                 if len(parts) >= 2 and parts[0].endswith("%") and not line.startswith("#"):
-                    name = parts[-1] if sort == "dso" else " ".join(parts[2:])
+                    name = parts[-1] if sort == "dso" else (parts[2] if len(parts) > 2 else "?")
                     rows.append((float(parts[0][:-1]), name))
             groups[sort] = rows
     lib = {"chainopt C": 0.0, "libm": 0.0, "CVODES/NVector": 0.0, "Python": 0.0, "other": 0.0}

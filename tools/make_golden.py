@@ -2,8 +2,9 @@
 error measured for the setting a test runs at, so that tests compare with a tolerance of at
 least ten times that error (never with one machine's bits).
 
-Every reference is an integration at rtol = atol = 1e-10; every error is this machine's
-|value(setting) / reference - 1| (or the stated norm).  Run after a change of the model or of
+Every reference is an integration at rtol = atol = 1e-10 on the paper's path (4 revolutions,
+both legs); every error is this machine's |value(setting) / reference - 1| (or the stated norm)
+for the default path at that setting, so that it includes the difference of the paths.  Run after a change of the model or of
 the integration, commit the file, and say in the commit what moved:
 
     python tools/make_golden.py            # writes tests/data/golden.json
@@ -44,9 +45,12 @@ def _ring(name):
     return Chainring.circular() if name == "circle" else paper_optimum(60)
 
 
-def power(rider, ring, rpm, tol):
+def power(rider, ring, rpm, tol, paper=False):
+    """The simulation a test runs: the default path, or the paper's (4 revolutions, both legs),
+    on which every reference is computed."""
+    path = dict(cycles=4, legs="both") if paper else {}
     return chainopt.simulate(rider, ring, Excitation.default(), cadence_rpm=rpm, rtol=tol,
-                             atol=tol, record=False)
+                             atol=tol, record=False, **path)
 
 
 def build() -> dict:
@@ -57,7 +61,7 @@ def build() -> dict:
            "numpy": np.__version__, "sundials": chainopt.sundials_version(), "power": {},
            "energy_residual": {}, "gradient": {}}
     for name, (mk, rpm) in POWER_CASES.items():
-        ref = power(rider, mk(), rpm, REF_RTOL).mean_crank_power
+        ref = power(rider, mk(), rpm, REF_RTOL, paper=True).mean_crank_power
         errs = {f"{t:g}": abs(power(rider, mk(), rpm, t).mean_crank_power / ref - 1.0)
                 for t in POWER_RTOLS}
         out["power"][name] = {"cadence_rpm": rpm, "watts": ref, "error": errs}
