@@ -1,6 +1,7 @@
-"""The gradient of the mean crank power by CVODES forward sensitivities
-(:func:`chainopt.optimize.gradient`, ``_core.simulate_grad``) against central differences of
-tightly integrated simulations, and the gradient-based optimization methods.
+"""The gradient of the mean crank power (:func:`chainopt.optimize.gradient`,
+``_core.simulate_grad``: the CVODES adjoint method by default, forward sensitivities with
+``method="forward"``) against central differences of tightly integrated simulations, and the
+gradient-based optimization methods.
 
 Agreement measure, per tested component i of the design vector x:
 
@@ -22,8 +23,8 @@ Why: a step study over 3e-3, 1e-3, 3e-4 and 1e-4 of the range (``bench/bench_gra
 --fd-study``) shows the truncation error of the burst timings mu still at ~3e-4 of the norm
 with plain central differences at 3e-4 on the oval ring (SOL mu), and the integrator's noise at
 1e-4 (~2e-5 of the norm on the amplitudes); extrapolation removes the first without going down
-to the second.  The sensitivities are integrated at 1e-9.  The fast test checks 5 components
-per ring; the slow one all 45.
+to the second.  The gradients are integrated at 1e-9.  The fast tests check 5 components per
+ring (by gradient(), and by forward sensitivities); the slow one all 45.
 """
 
 import math
@@ -107,10 +108,39 @@ def sens(rider):
     return {kind: gradient(rider, RPM, design(kind), rtol=SENS_RTOL) for kind in ("circle", "oval")}
 
 
+@pytest.fixture(scope="module")
+def fd_subset(rider):
+    return {kind: fd_gradient(rider, design(kind), SUBSET[kind]) for kind in ("circle", "oval")}
+
+
+def core_gradient(rider, x, rtol, method):
+    """dP/dx of a free-ring design vector x by ``_core.simulate_grad(method=...)`` with the
+    mapping of chainopt.optimize._gradient (normalized ring, phi in degrees) and its 4
+    revolutions."""
+    a, b, n1, n2, phi_deg = x[40:45]
+    _, g = _core.simulate_grad(rider.core, (a, b, n1, n2, math.radians(phi_deg)),
+                               SPACE.exc_vector(x), RPM, rtol=rtol, atol=rtol, cycles=4,
+                               perimeter=SPACE.teeth * SPACE.pitch, method=method, threads=2)
+    g = g.copy()
+    g[44] *= math.pi / 180.0
+    return g
+
+
 @pytest.mark.parametrize("kind", ["circle", "oval"])
-def test_gradient_matches_central_differences(rider, sens, kind):
+def test_gradient_matches_central_differences(rider, sens, fd_subset, kind):
     p, g = sens[kind]
-    d = fd_gradient(rider, design(kind), SUBSET[kind])
+    d = fd_subset[kind]
+    e = agreement(g, d)
+    worst = max(e, key=e.get)
+    assert e[worst] <= TOL, (kind, SPACE.names[worst], g[worst], d[worst], e)
+
+
+@pytest.mark.parametrize("kind", ["circle", "oval"])
+def test_forward_sensitivities_match_central_differences(rider, fd_subset, kind):
+    """The forward-sensitivity gradient (method="forward", no longer gradient()'s default) to
+    the same bound."""
+    g = core_gradient(rider, design(kind), SENS_RTOL, "forward")
+    d = fd_subset[kind]
     e = agreement(g, d)
     worst = max(e, key=e.get)
     assert e[worst] <= TOL, (kind, SPACE.names[worst], g[worst], d[worst], e)
@@ -213,13 +243,16 @@ def test_gradient_arguments(rider):
 
 @pytest.mark.parametrize("method", ["LD_SLSQP", "LD_MMA", "LD_LBFGS"])
 def test_gradient_methods_improve_and_count(rider, method):
-    """A few evaluations (loose tolerance to keep it quick) raise the power and are counted:
-    those for which NLopt asks for the gradient in ngrad (SLSQP's line search asks for
-    values only)."""
+    """A few evaluations raise the power and are counted: those for which NLopt asks for the
+    gradient in ngrad (SLSQP's line search asks for values only).  At the optimizers' own
+    tolerance, GRADIENT_RTOL: at 1e-4 the energy residual of the points these runs visit
+    scatters from 1e-4 to 1.4e-3 of the crank work, by the adjoint, the forward sensitivities
+    and plain simulations alike, about ENERGY_RESIDUAL_MAX = 1e-3, so whether a point is refused
+    (nfail) depends on the step sequence; at 1e-6 it stays below 2.2e-5."""
     x0 = SPACE.circle_start()[:40]
-    r = optimize(rider, RPM, ring="circular", method=method, max_evals=4, rtol=1e-4,
-                 progress=False)
-    p0 = Objective(rider, RPM, DesignSpace("circular"), rtol=1e-4, atol=1e-4)(x0)
+    r = optimize(rider, RPM, ring="circular", method=method, max_evals=4, progress=False)
+    p0 = Objective(rider, RPM, DesignSpace("circular"), rtol=GRADIENT_RTOL,
+                   atol=GRADIENT_RTOL)(x0)
     assert r.nfev <= 4 and 1 <= r.ngrad <= r.nfev and r.nfail == 0
     assert r.mean_crank_power > p0 + 1.0
     assert math.isfinite(r.grad_cost) and r.grad_cost > 1.0
@@ -228,8 +261,11 @@ def test_gradient_methods_improve_and_count(rider, method):
 
 
 def test_multistart_is_seeded_and_shares_the_budget(rider):
-    kw = dict(ring="circular", method="multistart:LD_SLSQP", max_evals=6, rtol=1e-4,
-              progress=False, ms_options={"starts": 3, "spread": 0.05}, seed=3)
+    """At GRADIENT_RTOL, as the optimizers run by default (a start point refused for its energy
+    residual at rtol 1e-4 would fail the message check: test_gradient_methods_improve_and_count
+    gives the residuals)."""
+    kw = dict(ring="circular", method="multistart:LD_SLSQP", max_evals=6, progress=False,
+              ms_options={"starts": 3, "spread": 0.05}, seed=3)
     a = optimize(rider, RPM, **kw)
     b = optimize(rider, RPM, **kw)
     assert a.nfev <= 6 and a.message.count("start") == 1 and "x 3 starts" in a.message

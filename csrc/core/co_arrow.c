@@ -28,16 +28,9 @@
  *   r1[i]    d beta_dot' / d lm_i,
  *   dq[r]    the diagonal of the quadrature rows (work integrals; their Jacobian rows are left
  *            zero, which makes their Newton update a fixed-point update).
- * CVODE only clones, zeroes, copies and scale-adds it; every operation is O(nact).
+ * CVODE only clones, zeroes, copies and scale-adds it; every operation is O(nact).  The struct
+ * (arrow_mat) is in co_leg_ctx.h: the adjoint's backward problem (co_adjoint.c) fills it too.
  * ------------------------------------------------------------------------------------------- */
-typedef struct arrow_mat {
-  int na, ny;
-  double *c0, *c1, *aa, *la, *ll, *r1, *dq;
-  double buf[]; /* 2 ny + 4 na + (ny - 2 - 2 na) values */
-} arrow_mat;
-
-#define AM(A) ((arrow_mat *)(A)->content)
-
 static size_t arrow_mat_len(int na, int ny) { return (size_t)(2 * ny + 4 * na + (ny - 2 - 2 * na)); }
 
 size_t co_arrow_mat_bytes(int na, int ny) {
@@ -188,7 +181,7 @@ static int arrow_initialize(SUNLinearSolver S) {
   return 0;
 }
 
-static int arrow_setup(SUNLinearSolver S, SUNMatrix A) {
+int co_arrow_setup(SUNLinearSolver S, SUNMatrix A) {
   leg_ctx *c = (leg_ctx *)S->content;
   const arrow_mat *M = AM(A);
   const int na = c->na;
@@ -249,7 +242,7 @@ SUNLinearSolver co_arrow_solver_new(SUNContext ctx, leg_ctx *c) {
   S->ops->gettype = arrow_gettype;
   S->ops->getid = arrow_getid;
   S->ops->initialize = arrow_initialize;
-  S->ops->setup = arrow_setup;
+  S->ops->setup = co_arrow_setup;
   S->ops->solve = arrow_solve;
   S->ops->free = arrow_free;
   S->content = c;

@@ -1,8 +1,9 @@
 /*
  * co_leg_ctx.h - the context of one leg's integration, shared by the driver (co_simulate.c), the
- * arrow linear solver (co_arrow.c), the forward sensitivities (co_sens.c) and the gradient
- * driver (co_simulate_sens.c); private to the core.  The sensitivities' per-leg state (struct
- * leg_sens) is defined in co_sens.c only: the header includes none of these files.
+ * arrow linear solver (co_arrow.c), the forward sensitivities (co_sens.c), the adjoint gradient
+ * (co_adjoint.c) and the gradient driver (co_simulate_sens.c); private to the core.  The arrow
+ * matrix and the sensitivities' per-leg Jacobian entries (struct leg_sens) are here because the
+ * adjoint's backward problem reads and fills them too; the header includes none of these files.
  */
 #ifndef CHAINOPT_CO_LEG_CTX_H
 #define CHAINOPT_CO_LEG_CTX_H
@@ -31,9 +32,11 @@ typedef struct leg_ctx {
   double *d, *e; /* arrow solver: the muscle rows' beta and beta_dot columns over ll */
   double S[2][2], det;
   double *ytmp, *ftmp;
-  double *wfib;        /* na warm starts of the fiber solves (co_legin.wfib) */
+  double *wfib;        /* na warm starts of the fiber solves (co_legin.wfib); NULL: cold starts */
   co_legout out;
   struct leg_sens *sens; /* forward sensitivities (co_simulate_sens), NULL otherwise */
+  int adj_ncheck;        /* checkpoints of the adjoint's forward pass (co_adjoint_step) */
+  int adj_nd;            /* steps between the adjoint's checkpoints (co_adjoint_init) */
 } leg_ctx;
 
 /* the leg's crank and excitation inputs at time t (co_simulate.c) */
@@ -41,9 +44,10 @@ void co_leg_input(const leg_ctx *c, double t, co_legin *in);
 
 /* ---- the leg driver and one-leg symmetry (co_simulate.c) ----------------------------------- */
 typedef struct sens_setup sens_setup;
-/* One leg over its cycles; `ss` (NULL for a plain simulation) adds forward sensitivities, whose
- * mean-power gradient and counters go to sres (grad into sres->leg_grad[leg]); extra_half: record
- * half a cycle more (one_leg). */
+/* One leg over its cycles; `ss` (NULL for a plain simulation) adds the mean-power gradient by
+ * forward sensitivities or, with ss->adjoint, by the adjoint method (co_adjoint.c), with its
+ * counters, into sres (grad into sres->leg_grad[leg]); extra_half: record half a cycle more
+ * (one_leg). */
 int co_simulate_leg(const co_model *m, const co_crank *crank, const co_simopts *opt, int leg,
                     double left_phase, int extra_half, double *rec, co_simresult *res,
                     const sens_setup *ss, co_sensresult *sres, char *err, size_t errsz);
@@ -53,10 +57,22 @@ int co_one_leg_applies(const co_ring *ring, const co_simopts *opt);
 void co_left_from_right(const co_model *m, const co_simopts *opt, co_simresult *res, double *rec);
 
 /* ---- the arrow matrix and linear solver (co_arrow.c) ---------------------------------------- */
+/* The structurally nonzero entries of a leg's Jacobian (co_arrow.c describes them). */
+typedef struct arrow_mat {
+  int na, ny;
+  double *c0, *c1, *aa, *la, *ll, *r1, *dq;
+  double buf[]; /* 2 ny + 4 na + (ny - 2 - 2 na) values */
+} arrow_mat;
+
+#define AM(A) ((arrow_mat *)(A)->content)
+
 SUNMatrix co_arrow_mat_new(SUNContext ctx, int na, int ny);
 /* heap of one arrow matrix [bytes] */
 size_t co_arrow_mat_bytes(int na, int ny);
 SUNLinearSolver co_arrow_solver_new(SUNContext ctx, leg_ctx *c);
+/* the solver's set-up: the elimination of the muscle blocks of A into S->content, a leg_ctx
+ * with na and d, e (na doubles each); 0, or 1 (recoverable) for a singular block */
+int co_arrow_setup(SUNLinearSolver S, SUNMatrix A);
 /* CVLsJacFn of the arrow matrix: analytic muscle entries, difference columns in beta, beta_dot */
 int co_arrow_jac(sunrealtype t, N_Vector y, N_Vector fy, SUNMatrix J, void *ud, N_Vector t1,
                  N_Vector t2, N_Vector t3);
@@ -67,7 +83,38 @@ struct sens_setup {
   const co_crank *tab[CO_NRING][2];    /* perturbed crank tables per ring parameter */
   double wt[CO_NRING][3];              /* d/dp = wt0 base + wt1 tab0 + wt2 tab1 */
   double pbar[CO_NSENS];               /* parameter scales for the sensitivity tolerances */
+  int adjoint;                         /* 1: the gradient by the adjoint method (co_adjoint.c) */
+  int adj_steps;                       /* steps between checkpoints (0: CO_ADJ_STEPS) */
 };
+
+/* One leg's Jacobian entries for the sensitivities, cached per (t, y) (co_sens_entries): the
+ * difference columns of f and the analytic muscle entries of co_sens.c's module comment. */
+typedef struct leg_sens {
+  const sens_setup *ss;
+  double *f0, *fc[5]; /* f(t, y) and its columns in beta, beta_dot, theta, omega, alpha */
+  double *ytmp, *ftmp, *fm;
+  double *ylast, tlast; /* (t, y) of the cached Jacobian entries below */
+  int cached;
+  double aa[CO_MAX_ACT], la[CO_MAX_ACT], ll[CO_MAX_ACT], r1[CO_MAX_ACT], dpc[CO_MAX_ACT],
+      dpm[CO_MAX_ACT], dadu[CO_MAX_ACT];
+  co_legout out;
+  long nevals;
+} leg_sens;
+
+/* doubles of a leg_sens workspace, and its vectors laid out in `work` (that many doubles) */
+#define CO_SENS_WORK(ny) (10 * (size_t)(ny))
+void co_sens_layout(leg_sens *s, const sens_setup *ss, double *work, int ny);
+/* the Jacobian entries of f at (t, y) into s (recomputed only for a new (t, y)); the crank-input
+ * columns too when `ncol` is 5.  Returns 0, or 1 where f cannot be evaluated (recoverable). */
+int co_sens_entries(const leg_ctx *c, leg_sens *s, double t, const co_legin *in, const double *y,
+                    int ncol);
+/* d(theta, omega, alpha)/dp at time t for each ring parameter of ss */
+void co_sens_crank_rates(const leg_ctx *c, const sens_setup *ss, double t, const co_legin *in,
+                         double dcr[CO_NRING][3]);
+/* initial sensitivities dy(0)/dp of one leg from its inputs `in` and musculotendon lengths lmt0
+ * at t = 0 */
+void co_sens_initial(const leg_ctx *c, const sens_setup *ss, const co_legin *in,
+                     const double *lmt0, N_Vector *yS);
 
 /* The set-up of co_simulate_sens: the ring `base` (ring as given, normalized if
  * sopt->perimeter > 0; r0 its parameters), the parameter scales and the crank tables, *tabs

@@ -34,17 +34,7 @@
 #include "co_leg_ctx.h"
 #include "co_util.h"
 
-typedef struct leg_sens {
-  const sens_setup *ss;
-  double *f0, *fc[5]; /* f(t, y) and its columns in beta, beta_dot, theta, omega, alpha */
-  double *ytmp, *ftmp, *fm;
-  double *ylast, tlast; /* (t, y) of the cached Jacobian entries below */
-  int cached;
-  double aa[CO_MAX_ACT], la[CO_MAX_ACT], ll[CO_MAX_ACT], r1[CO_MAX_ACT], dpc[CO_MAX_ACT],
-      dpm[CO_MAX_ACT], dadu[CO_MAX_ACT];
-  co_legout out;
-  long nevals;
-} leg_sens;
+/* struct leg_sens, the cached Jacobian entries: co_leg_ctx.h (the adjoint reads them too) */
 
 /* Column `which` of f (0 beta, 1 beta_dot: states; 2 theta, 3 omega, 4 alpha: crank inputs) by
  * forward (or central) differences with a representable step. */
@@ -101,32 +91,22 @@ static int fd_column(const leg_ctx *c, leg_sens *s, const co_legin *in, const do
   return 0;
 }
 
-static int sens_rhs(int ns, sunrealtype t, N_Vector y, N_Vector ydot, N_Vector *yS,
-                    N_Vector *ySdot, void *ud, N_Vector tmp1, N_Vector tmp2) {
-  (void)ydot;
-  (void)tmp1;
-  (void)tmp2;
-  leg_ctx *c = (leg_ctx *)ud;
-  leg_sens *s = c->sens;
-  const sens_setup *ss = s->ss;
+/* The staggered corrector iterates on the sensitivities at a fixed (t, y), and the adjoint's
+ * backward problem (co_adjoint.c) calls its functions several times at one t: the Jacobian
+ * entries are computed once per (t, y) and reused by the later calls. */
+int co_sens_entries(const leg_ctx *c, leg_sens *s, double t, const co_legin *in, const double *yv,
+                    int ncol) {
   const co_model *m = c->m;
-  const int na = c->na, ny = c->ny, nexc = ss->nexc;
-  co_legin in;
-  co_leg_input(c, t, &in);
-  const double *yv = NV_DATA_S(y);
-  /* The staggered corrector iterates on the sensitivities at a fixed (t, y): the Jacobian
-   * entries are computed once per (t, y) and reused by the later iterations. */
+  const int na = c->na, ny = c->ny;
   const int fresh = !(s->cached && t == s->tlast && !memcmp(yv, s->ylast, sizeof(double) * ny));
-  if (fresh) {
-    s->cached = 0;
-    s->nevals++;
-    if (co_leg_eval(m, &in, yv, s->f0, &s->out)) return 1; /* recoverable */
-    const int ncol = ss->nring ? 5 : 2;
-    for (int col = 0; col < ncol; col++)
-      if (fd_column(c, s, &in, yv, col, s->fc[col])) return 1;
-  }
+  if (!fresh) return 0;
+  s->cached = 0;
+  s->nevals++;
+  if (co_leg_eval(m, in, yv, s->f0, &s->out)) return 1; /* recoverable */
+  for (int col = 0; col < ncol; col++)
+    if (fd_column(c, s, in, yv, col, s->fc[col])) return 1;
   const co_legout *o = &s->out;
-  for (int i = 0; fresh && i < na; i++) {
+  for (int i = 0; i < na; i++) {
     double dda;
     co_activation_rate(o->u[i], yv[2 + i], m->tau_act, m->tau_deact, &dda);
     s->aa[i] = dda;
@@ -143,24 +123,44 @@ static int sens_rhs(int ns, sunrealtype t, N_Vector y, N_Vector ydot, N_Vector *
       s->la[i] = s->ll[i] = s->r1[i] = s->dpc[i] = s->dpm[i] = 0.0;
     }
   }
-  if (fresh) {
-    memcpy(s->ylast, yv, sizeof(double) * ny);
-    s->tlast = t;
-    s->cached = 1;
-  }
-  double du[CO_NGROUP][4];
-  if (nexc)
-    for (int g = 0; g < CO_NGROUP; g++) co_excitation_grad(in.exc + 4 * g, in.phase, du[g]);
-  double dcr[CO_NRING][3] = {{0}};
+  memcpy(s->ylast, yv, sizeof(double) * ny);
+  s->tlast = t;
+  s->cached = 1;
+  return 0;
+}
+
+void co_sens_crank_rates(const leg_ctx *c, const sens_setup *ss, double t, const co_legin *in,
+                         double dcr[CO_NRING][3]) {
   for (int k = 0; k < ss->nring; k++) {
     const double *w = ss->wt[k];
     double th[2], om[2], al[2];
     for (int j = 0; j < 2; j++) co_crank_at_time(ss->tab[k][j], t, &th[j], &om[j], &al[j]);
-    const double th0 = in.theta - c->theta_off;
+    const double th0 = in->theta - c->theta_off;
     dcr[k][0] = w[0] * th0 + w[1] * th[0] + w[2] * th[1];
-    dcr[k][1] = w[0] * in.omega + w[1] * om[0] + w[2] * om[1];
-    dcr[k][2] = w[0] * in.alpha + w[1] * al[0] + w[2] * al[1];
+    dcr[k][1] = w[0] * in->omega + w[1] * om[0] + w[2] * om[1];
+    dcr[k][2] = w[0] * in->alpha + w[1] * al[0] + w[2] * al[1];
   }
+}
+
+static int sens_rhs(int ns, sunrealtype t, N_Vector y, N_Vector ydot, N_Vector *yS,
+                    N_Vector *ySdot, void *ud, N_Vector tmp1, N_Vector tmp2) {
+  (void)ydot;
+  (void)tmp1;
+  (void)tmp2;
+  leg_ctx *c = (leg_ctx *)ud;
+  leg_sens *s = c->sens;
+  const sens_setup *ss = s->ss;
+  const co_model *m = c->m;
+  const int na = c->na, ny = c->ny, nexc = ss->nexc;
+  co_legin in;
+  co_leg_input(c, t, &in);
+  const double *yv = NV_DATA_S(y);
+  if (co_sens_entries(c, s, t, &in, yv, ss->nring ? 5 : 2)) return 1; /* recoverable */
+  double du[CO_NGROUP][4];
+  if (nexc)
+    for (int g = 0; g < CO_NGROUP; g++) co_excitation_grad(in.exc + 4 * g, in.phase, du[g]);
+  double dcr[CO_NRING][3] = {{0}};
+  co_sens_crank_rates(c, ss, t, &in, dcr);
   const double *fb = s->fc[0], *fbd = s->fc[1];
   for (int p = 0; p < ns; p++) {
     const double *sv = NV_DATA_S(yS[p]);
@@ -193,8 +193,8 @@ static int sens_rhs(int ns, sunrealtype t, N_Vector y, N_Vector ydot, N_Vector *
 }
 
 /* Initial sensitivities of one leg: a(0) = u(0), lm(0) = equilibrium(u(0), lmt(0)). */
-static void sens_initial(const leg_ctx *c, const sens_setup *ss, const co_legin *in,
-                         const double *lmt0, N_Vector *yS) {
+void co_sens_initial(const leg_ctx *c, const sens_setup *ss, const co_legin *in,
+                     const double *lmt0, N_Vector *yS) {
   const co_model *m = c->m;
   const int na = c->na;
   for (int p = 0; p < ss->ns; p++) N_VConst(0.0, yS[p]);
@@ -238,6 +238,11 @@ int co_sens_prepare(const co_ring *ring, const co_simopts *o, const co_sensopts 
   if (!(sopt->perimeter >= 0) || !isfinite(sopt->perimeter))
     return co_seterr(err, errsz, CO_ERR_ARG, "perimeter = %g must be >= 0 and finite",
                      sopt->perimeter);
+  if (sopt->adjoint != 0 && sopt->adjoint != 1)
+    return co_seterr(err, errsz, CO_ERR_ARG, "adjoint = %d must be 0 or 1", sopt->adjoint);
+  if (sopt->checkpoint_steps < 0 || sopt->checkpoint_steps > 1000000)
+    return co_seterr(err, errsz, CO_ERR_ARG, "checkpoint_steps = %d must be in [0, 1000000]",
+                     sopt->checkpoint_steps);
   if (sopt->threads < 1 || sopt->threads > 2)
     return co_seterr(err, errsz, CO_ERR_ARG, "threads = %d must be 1 or 2", sopt->threads);
   if (!(sopt->ring_step >= 0) || !(sopt->ring_step < 0.01))
@@ -263,6 +268,8 @@ int co_sens_prepare(const co_ring *ring, const co_simopts *o, const co_sensopts 
   ss->ns = ss->nexc + ss->nring;
   ss->errcon = sopt->errcon;
   ss->central = sopt->central;
+  ss->adjoint = sopt->adjoint;
+  ss->adj_steps = sopt->checkpoint_steps;
   sres->nexc = ss->nexc;
   sres->nring = ss->nring;
   /* parameter scales (the typical change of each parameter; CVodeSetSensParams' pbar): A 1,
@@ -318,12 +325,22 @@ int co_sens_prepare(const co_ring *ring, const co_simopts *o, const co_sensopts 
   return st;
 }
 
+void co_sens_layout(leg_sens *s, const sens_setup *ss, double *work, int ny) {
+  s->ss = ss;
+  s->f0 = work;
+  for (int j = 0; j < 5; j++) s->fc[j] = work + (size_t)(1 + j) * ny;
+  s->ytmp = work + 6 * (size_t)ny;
+  s->ftmp = work + 7 * (size_t)ny;
+  s->fm = work + 8 * (size_t)ny;
+  s->ylast = work + 9 * (size_t)ny;
+}
+
 int co_sens_attach(void *mem, leg_ctx *c, const sens_setup *ss, N_Vector y, const co_legin *in,
                    const double *lmt0, N_Vector **yS_out, N_Vector **ySo_out, char *err,
                    size_t errsz) {
   const int ny = c->ny;
   leg_sens *sn = (leg_sens *)calloc(1, sizeof(leg_sens));
-  double *swork = sn ? (double *)calloc((size_t)(10 * ny), sizeof(double)) : NULL;
+  double *swork = sn ? (double *)calloc(CO_SENS_WORK(ny), sizeof(double)) : NULL;
   if (sn) sn->f0 = swork;
   c->sens = sn;
   N_Vector *yS = N_VCloneVectorArray(ss->ns, y);
@@ -332,13 +349,8 @@ int co_sens_attach(void *mem, leg_ctx *c, const sens_setup *ss, N_Vector y, cons
   *ySo_out = ySo;
   if (!sn || !swork || !yS || !ySo)
     return co_seterr(err, errsz, CO_ERR_NOMEM, "out of memory (sensitivities)");
-  sn->ss = ss;
-  for (int j = 0; j < 5; j++) sn->fc[j] = swork + (size_t)(1 + j) * ny;
-  sn->ytmp = swork + 6 * (size_t)ny;
-  sn->ftmp = swork + 7 * (size_t)ny;
-  sn->fm = swork + 8 * (size_t)ny;
-  sn->ylast = swork + 9 * (size_t)ny;
-  sens_initial(c, ss, in, lmt0, yS);
+  co_sens_layout(sn, ss, swork, ny);
+  co_sens_initial(c, ss, in, lmt0, yS);
   /* staggered corrector: the state converges first, then the (linear) sensitivity systems
    * with the same Newton matrix; cheaper than the simultaneous corrector here (measured:
    * the simultaneous one re-evaluates the Jacobian columns at every state iterate) */
@@ -365,7 +377,7 @@ void co_sens_stats(void *mem, const leg_ctx *c, int leg, co_sensresult *sres) {
 }
 
 size_t co_sens_bytes(int ny, int ns) {
-  return sizeof(leg_sens) + sizeof(double) * 10 * (size_t)ny +
+  return sizeof(leg_sens) + sizeof(double) * CO_SENS_WORK(ny) +
          2 * sizeof(double) * (size_t)ns * (size_t)ny;
 }
 

@@ -7,7 +7,9 @@
  * revolutions; the last revolution is analysed (Rankin & Neptune 2008, sec. 2.4).  One leg's
  * integration is set up (leg_setup), run over its output times (leg_run_cycles) and its counters
  * read (leg_statistics); co_simulate runs the right leg and then the left one (or takes the left
- * from the right, one_leg); co_simulate_sens.c runs the legs with forward sensitivities.
+ * from the right, one_leg); co_simulate_sens.c runs the legs with forward sensitivities or with
+ * the adjoint method (co_adjoint.c: CVodeF records checkpoints of the forward pass, and a
+ * backward pass after it gives the gradient).
  *
  * Linear solver: CO_LS_ARROW is the structured solver of co_arrow.c (an analytic Jacobian of the
  * arrow-shaped Newton matrix, eliminated in O(nact)); CO_LS_DENSE is SUNDIALS' dense solver with
@@ -26,6 +28,7 @@
 #include <sunmatrix/sunmatrix_dense.h>
 
 #include "chainopt/co_model.h"
+#include "co_adjoint.h"
 #include "co_leg_ctx.h"
 #include "co_sundials_compat.h"
 #include "co_util.h"
@@ -105,11 +108,13 @@ typedef struct leg_run {
   SUNLinearSolver LS;
   double *work;
   leg_ctx *c;
-  N_Vector *yS, *ySo; /* sensitivities and their output copy (ss given) */
+  N_Vector *yS, *ySo; /* forward sensitivities and their output copy (ss given, not adjoint) */
+  double lmt0[CO_MAX_ACT]; /* musculotendon lengths at t = 0 (the adjoint's dy(0)/dp) */
 } leg_run;
 
 /* Set-up of one leg: context, initial state, tolerances, CVODE(S) and its linear solver, and
- * the sensitivities when `ss` is given.  What was allocated is in *r (leg_free frees it). */
+ * the forward sensitivities or the adjoint's checkpointing (ss->adjoint) when `ss` is given.
+ * What was allocated is in *r (leg_free frees it). */
 static int leg_setup(leg_run *r, const co_model *m, const co_crank *crank, const co_simopts *opt,
                      int leg, double left_phase, const sens_setup *ss, char *err, size_t errsz) {
   const int na = m->nact, ny = CO_LEG_NY(na);
@@ -140,8 +145,12 @@ static int leg_setup(leg_run *r, const co_model *m, const co_crank *crank, const
   c->e = work + na;
   c->ytmp = work + 2 * na;
   c->ftmp = work + 2 * na + ny;
-  c->wfib = work + 2 * na + 2 * ny + 8;
-  for (int i = 0; i < na; i++) c->wfib[i] = NAN;
+  /* Warm starts of the fiber solves, except under the adjoint method: its backward pass
+   * re-integrates the forward solution from the checkpoints (CVODES guide, "Checkpointing
+   * scheme") and needs the same steps again, so the forward right-hand side must be a function
+   * of (t, y) alone; a warm start agrees with a cold one to ~1e-11 only (tests/c/test_fiber.c). */
+  c->wfib = (ss && ss->adjoint) ? NULL : work + 2 * na + 2 * ny + 8;
+  for (int i = 0; c->wfib && i < na; i++) c->wfib[i] = NAN;
 
   if (co_sun_context_create(&ctx)) {
     status = co_seterr(err, errsz, CO_ERR_CVODE, "SUNContext_Create failed");
@@ -174,7 +183,7 @@ static int leg_setup(leg_run *r, const co_model *m, const co_crank *crank, const
                        m->pedal_angle0 * 180 / CO_PI);
     goto done;
   }
-  double lmt0[CO_MAX_ACT];
+  double *lmt0 = r->lmt0;
   for (int i = 0; i < na; i++) {
     const double u = co_excitation(opt->exc + 4 * m->act[i].group, in.phase);
     const double lmt = co_actuator_length(m, i, q, NULL);
@@ -190,7 +199,7 @@ static int leg_setup(leg_run *r, const co_model *m, const co_crank *crank, const
 
   /* Sensitivities: CVODES works on arrays of ns vectors; SUNDIALS' fused and vector-array
    * operations do them in one call each instead of one per vector (clones inherit this). */
-  if (ss) N_VEnableFusedOps_Serial(y, SUNTRUE);
+  if (ss && !ss->adjoint) N_VEnableFusedOps_Serial(y, SUNTRUE);
   mem = CVodeCreate(CV_BDF, ctx);
   if (!mem) {
     status = co_seterr(err, errsz, CO_ERR_CVODE, "CVodeCreate failed");
@@ -238,7 +247,12 @@ static int leg_setup(leg_run *r, const co_model *m, const co_crank *crank, const
     status = co_seterr(err, errsz, CO_ERR_CVODE, "CVODE linear solver set-up failed: %s", c->msg);
     goto done;
   }
-  if (ss) status = co_sens_attach(mem, c, ss, y, &in, lmt0, &r->yS, &r->ySo, err, errsz);
+  if (ss && ss->adjoint) {
+    if (co_adjoint_init(c, mem, ss->adj_steps))
+      status = co_seterr(err, errsz, CO_ERR_CVODE, "CVodeAdjInit failed: %s", c->msg);
+  } else if (ss) {
+    status = co_sens_attach(mem, c, ss, y, &in, lmt0, &r->yS, &r->ySo, err, errsz);
+  }
 done:
   r->ctx = ctx;
   r->mem = mem;
@@ -252,7 +266,8 @@ done:
 }
 
 /* Integration of one leg over its output times: the recorded rows, and at the cycle boundaries
- * the analysed cycle's works, energies and mean power (and its gradient with `ss`). */
+ * the analysed cycle's works, energies and mean power (and its gradient with forward
+ * sensitivities; the adjoint's comes from the backward pass after this, co_simulate_leg). */
 static int leg_run_cycles(leg_run *r, const co_model *m, const co_crank *crank,
                           const co_simopts *opt, int leg, int extra_half, double *rec,
                           co_simresult *res, const sens_setup *ss, co_sensresult *sres,
@@ -263,6 +278,7 @@ static int leg_run_cycles(leg_run *r, const co_model *m, const co_crank *crank,
   void *mem = r->mem;
   N_Vector y = r->y, *ySo = r->ySo;
   leg_ctx *c = r->c;
+  const int fwd = ss && !ss->adjoint, adj = ss && ss->adjoint;
   /* Output times.  Recording: every sample, k T / spc.  Otherwise the cycle boundaries: every
    * one in steady mode, only the analysed cycle's two with a fixed count (as the paper's runs
    * always did: CVODE's first step depends on the first output time).  At each boundary b the
@@ -285,7 +301,8 @@ static int leg_run_cycles(leg_run *r, const co_model *m, const co_crank *crank,
     const double tout = spc > 0 ? k * T / spc : b * T;
     sunrealtype tret = 0.0;
     if (tout > 0.0) {
-      flag = CVode(mem, tout, y, &tret, CV_NORMAL);
+      flag = adj ? co_adjoint_step(c, mem, tout, y, &tret)
+                 : CVode(mem, tout, y, &tret, CV_NORMAL);
       if (flag < 0) {
         double th, w, al;
         co_crank_at_time(crank, tret, &th, &w, &al);
@@ -310,7 +327,7 @@ static int leg_run_cycles(leg_run *r, const co_model *m, const co_crank *crank,
         return status;
       }
     }
-    if (ss && tout > 0.0 && at_boundary) {
+    if (fwd && tout > 0.0 && at_boundary) {
       sunrealtype ts = 0.0;
       if (CVodeGetSens(mem, &ts, ySo)) {
         status = co_seterr(err, errsz, CO_ERR_CVODE, "%s leg: CVodeGetSens failed: %s",
@@ -333,7 +350,7 @@ static int leg_run_cycles(leg_run *r, const co_model *m, const co_crank *crank,
     wcur[0] = yv[2 + 2 * na];
     wcur[1] = yv[3 + 2 * na];
     for (int i = 0; i < na; i++) wcur[2 + i] = yv[4 + 2 * na + i];
-    if (ss)
+    if (fwd)
       for (int p = 0; p < ss->ns; p++)
         scur[p] = tout > 0.0 ? NV_DATA_S(ySo[p])[2 + 2 * na] : 0.0;
     if (have_prev) {
@@ -351,7 +368,7 @@ static int leg_run_cycles(leg_run *r, const co_model *m, const co_crank *crank,
         res->energy0[leg] = eprev;
         res->energy1[leg] = c->out.energy;
         res->mean_power[leg] = res->crank_work[leg] / T;
-        if (ss) /* the period 60/rpm does not depend on the parameters */
+        if (fwd) /* the period 60/rpm does not depend on the parameters */
           for (int p = 0; p < ss->ns; p++) sres->leg_grad[leg][p] = (scur[p] - sprev[p]) / T;
         if (spc == 0 || extra == 0) break;
         continue;
@@ -401,10 +418,10 @@ static void leg_statistics(const leg_run *r, const co_model *m, const co_simopts
                            : 2 * co_arrow_mat_bytes(na, ny);
     size_t own = sizeof(leg_ctx) + sizeof(double) * (size_t)(3 * na + 2 * ny + 8) +
                  2 * sizeof(double) * (size_t)ny + mat;
-    if (ss) own += co_sens_bytes(ny, ss->ns);
+    if (ss && !ss->adjoint) own += co_sens_bytes(ny, ss->ns);
     res->workspace_bytes[leg] = (long)own + (lrw + lrls) * (long)sizeof(sunrealtype) +
                                 (liw + lils) * (long)sizeof(long);
-    if (ss) co_sens_stats(mem, c, leg, sres);
+    if (ss && !ss->adjoint) co_sens_stats(mem, c, leg, sres);
   }
 }
 
@@ -420,8 +437,7 @@ static void leg_free(leg_run *r, const sens_setup *ss) {
   free(r->c);
 }
 
-/* One leg; `ss` (NULL for a plain simulation) adds forward sensitivities, whose mean-power
- * gradient and counters go to sres (grad into sres->leg_grad[leg]). */
+/* One leg; `ss` (NULL for a plain simulation) adds the mean-power gradient (co_leg_ctx.h). */
 int co_simulate_leg(const co_model *m, const co_crank *crank, const co_simopts *opt, int leg,
                     double left_phase, int extra_half, double *rec, co_simresult *res,
                     const sens_setup *ss, co_sensresult *sres, char *err, size_t errsz) {
@@ -430,6 +446,11 @@ int co_simulate_leg(const co_model *m, const co_crank *crank, const co_simopts *
   if (!status)
     status = leg_run_cycles(&r, m, crank, opt, leg, extra_half, rec, res, ss, sres, err, errsz);
   if (!status) leg_statistics(&r, m, opt, leg, res, ss, sres);
+  if (!status && ss && ss->adjoint) { /* the backward pass (after the forward counters) */
+    status = co_adjoint_gradient(r.mem, r.c, ss, r.lmt0, r.y, res->cycles[leg], sres, leg, err,
+                                 errsz);
+    res->workspace_bytes[leg] += sres->adj_bytes[leg];
+  }
   leg_free(&r, ss);
   return status;
 }

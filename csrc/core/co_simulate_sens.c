@@ -1,7 +1,8 @@
 /*
  * co_simulate_sens.c - the gradient of the mean crank power (co_simulate_sens): the set-up of
  * the sensitivities (co_sens.c), then both legs integrated with them (co_simulate.c's leg
- * driver) on one or two threads, and the legs' results merged.
+ * driver: forward sensitivities, or the adjoint method of co_adjoint.c) on one or two threads,
+ * and the legs' results merged.
  */
 #include <math.h>
 #include <pthread.h>
@@ -60,6 +61,9 @@ static void merge_leg(const leg_job *j, co_simresult *res, co_sensresult *sres) 
   sres->nsens_errfails[l] = j->sres.nsens_errfails[l];
   sres->nsens_niters[l] = j->sres.nsens_niters[l];
   sres->nsens_ncfails[l] = j->sres.nsens_ncfails[l];
+  sres->adj_steps[l] = j->sres.adj_steps[l];
+  sres->adj_checkpoints[l] = j->sres.adj_checkpoints[l];
+  sres->adj_bytes[l] = j->sres.adj_bytes[l];
 }
 
 int co_simulate_sens(const co_model *m, const co_ring *ring, const co_simopts *opt,

@@ -148,27 +148,30 @@ static PyMethodDef methods[] = {
      "(theta, omega, alpha)\n\nCrank angle [rad], angular velocity [rad/s] and acceleration "
      "[rad/s^2] at times t [s]."},
     {"simulate", (PyCFunction)(void (*)(void))py_simulate, METH_VARARGS | METH_KEYWORDS,
-     "simulate(model, ring, exc, cadence_rpm, *, cycles=4, mode='chainline', run_angle=0, "
+     "simulate(model, ring, exc, cadence_rpm, *, cycles=0, mode='chainline', run_angle=0, "
      "nodes=512, rtol=1e-5, atol=1e-5, max_steps=200000, samples_per_cycle=100, linsolver=0, "
-     "one_leg=0, steady=None) -> (info, rec)\n\nBoth legs; rec has shape (2, "
+     "one_leg=1, steady=None) -> (info, rec)\n\nBoth legs; rec has shape (2, "
      "co_rec_rows, width) or is None.  The options and their defaults and ranges are "
      "SIMOPT_DEFAULTS, SIMOPT_RANGES and SIMOPT_DOCS; steady=(cycles_min, cycles_max, "
      "cycle_tol) with cycles=0.  The GIL is released during the integration."},
     {"simulate_grad", (PyCFunction)(void (*)(void))py_simulate_grad, METH_VARARGS | METH_KEYWORDS,
-     "simulate_grad(model, ring, exc, cadence_rpm, *, cycles=4, mode='chainline', run_angle=0, "
-     "nodes=512, rtol=1e-5, atol=1e-5, max_steps=200000, one_leg=0, steady=None, perimeter=0, "
-     "exc_grad=True, ring_grad=True, errcon=False, central=False, ring_step=0, threads=1) -> "
-     "(info, grad)\n\n"
-     "A simulation (info as simulate's, plus sensitivity counters) and the gradient of the mean "
-     "crank power of both legs [W per unit] with respect to the 40 excitation parameters "
-     "(exc_grad) and the ring parameters (a, b, n1, n2, phi [rad]) (ring_grad), by CVODES "
-     "forward sensitivities.  perimeter > 0 normalizes the ring (and every perturbed ring) to "
-     "that perimeter [m], so a and b are relative scale factors.  threads=2 integrates the legs "
-     "in parallel.  The GIL is released."},
+     "simulate_grad(model, ring, exc, cadence_rpm, *, cycles=0, mode='chainline', run_angle=0, "
+     "nodes=512, rtol=1e-5, atol=1e-5, max_steps=200000, one_leg=1, steady=None, perimeter=0, "
+     "exc_grad=True, ring_grad=True, errcon=False, central=False, ring_step=0, threads=1, "
+     "method='adjoint', checkpoint_steps=0) -> (info, grad)\n\n"
+     "A simulation (info as simulate's, plus sensitivity counters and 'method') and the gradient "
+     "of the mean crank power of both legs [W per unit] with respect to the 40 excitation "
+     "parameters (exc_grad) and the ring parameters (a, b, n1, n2, phi [rad]) (ring_grad), by "
+     "the CVODES adjoint method (method='adjoint', the default: one backward integration per "
+     "integrated leg; info adds adj_steps, adj_checkpoints, adj_bytes; checkpoint_steps: steps "
+     "between checkpoints, 0 = 150) or by CVODES forward sensitivities (method='forward').  "
+     "perimeter > 0 normalizes the ring (and every perturbed ring) to that perimeter [m], so a "
+     "and b are relative scale factors.  threads=2 integrates the legs in parallel.  The GIL "
+     "is released."},
     {"simulate_batch", (PyCFunction)(void (*)(void))py_simulate_batch,
      METH_VARARGS | METH_KEYWORDS,
-     "simulate_batch(model, rings, excs, cadence_rpm, *, cycles=4, mode='chainline', "
-     "run_angle=0, nodes=512, rtol=1e-5, atol=1e-5, max_steps=200000, one_leg=0, steady=None, "
+     "simulate_batch(model, rings, excs, cadence_rpm, *, cycles=0, mode='chainline', "
+     "run_angle=0, nodes=512, rtol=1e-5, atol=1e-5, max_steps=200000, one_leg=1, steady=None, "
      "threads=1, residual=False) -> (power, status[, residual])\n\n"
      "Mean crank power [W] of m points (rings (m, 5) superellipses, one Fourier-ring dict shared "
      "by all points, or a list of m ring specs; excitations (m, 40)) on several threads in C; "

@@ -128,24 +128,38 @@ PyObject *py_simulate_grad(PyObject *self, PyObject *args, PyObject *kw) {
   static char *kwlist[] = {"model",     "ring",      "exc",      "cadence_rpm",
                            CO_SIMOPT_LIST(CO_PY_KWNAMES_OPT_) "steady",
                            "perimeter", "exc_grad",  "ring_grad", "errcon",
-                           "central",   "ring_step", "threads",  NULL};
+                           "central",   "ring_step", "threads",  "method",
+                           "checkpoint_steps",       NULL};
   PyObject *omodel, *oring, *oexc, *orpm;
   py_simopt_args sa;
   memset(&sa, 0, sizeof sa);
-  int exc_grad = 1, ring_grad = 1, errcon = 0, central = 0, threads = 1;
+  int exc_grad = 1, ring_grad = 1, errcon = 0, central = 0, threads = 1, checkpoint_steps = 0;
   double perimeter = 0.0, ring_step = 0.0;
+  const char *method = "adjoint";
   if (!PyArg_ParseTupleAndKeywords(
-          args, kw, "O!OOO|$" CO_SIMOPT_LIST(CO_PY_KWFMT_OPT_) "O" "dppppdi", kwlist, &ModelType,
-          &omodel, &oring, &oexc, &orpm, CO_SIMOPT_LIST(CO_PY_KWPTR_OPT_) & sa.steady, &perimeter,
-          &exc_grad, &ring_grad, &errcon, &central, &ring_step, &threads))
+          args, kw, "O!OOO|$" CO_SIMOPT_LIST(CO_PY_KWFMT_OPT_) "O" "dppppdi" "si", kwlist,
+          &ModelType, &omodel, &oring, &oexc, &orpm, CO_SIMOPT_LIST(CO_PY_KWPTR_OPT_) & sa.steady,
+          &perimeter, &exc_grad, &ring_grad, &errcon, &central, &ring_step, &threads, &method,
+          &checkpoint_steps))
     return NULL;
+  /* method: the adjoint (default: one backward integration per leg) or forward sensitivities */
+  int adjoint;
+  if (!strcmp(method, "adjoint")) {
+    adjoint = 1;
+  } else if (!strcmp(method, "forward")) {
+    adjoint = 0;
+  } else {
+    PyErr_Format(PyExc_ValueError, "method = '%s' must be 'adjoint' or 'forward'", method);
+    return NULL;
+  }
   co_simopts opt;
   co_ring ring;
   if (parse_simopts(&sa, orpm, &opt) || parse_ring(oring, &ring) || parse_exc(oexc, opt.exc))
     return NULL;
   opt.samples_per_cycle = 0;
   opt.linsolver = CO_LS_ARROW;
-  co_sensopts so = {exc_grad, ring_grad, perimeter, errcon, central, ring_step, threads};
+  co_sensopts so = {exc_grad, ring_grad, perimeter, errcon,  central,
+                    ring_step, threads,  adjoint,   checkpoint_steps};
   const co_model *m = ((ModelObject *)omodel)->m;
   co_simresult *r = (co_simresult *)PyMem_RawMalloc(sizeof(co_simresult));
   co_sensresult *sr = (co_sensresult *)PyMem_RawMalloc(sizeof(co_sensresult));
@@ -179,6 +193,19 @@ PyObject *py_simulate_grad(PyObject *self, PyObject *args, PyObject *kw) {
                         sr->nsens_ncfails[1], "ring_stencil", sr->ring_stencil[0],
                         sr->ring_stencil[1], sr->ring_stencil[2], sr->ring_stencil[3],
                         sr->ring_stencil[4]);
+  if (sinfo && adjoint) {
+    PyObject *ainfo = Py_BuildValue("{s:s,s:(ll),s:(ll),s:(ll)}", "method", "adjoint",
+                                    "adj_steps", sr->adj_steps[0], sr->adj_steps[1],
+                                    "adj_checkpoints", sr->adj_checkpoints[0],
+                                    sr->adj_checkpoints[1], "adj_bytes", sr->adj_bytes[0],
+                                    sr->adj_bytes[1]);
+    if (!ainfo || PyDict_Update(sinfo, ainfo)) Py_CLEAR(sinfo);
+    Py_XDECREF(ainfo);
+  } else if (sinfo) {
+    PyObject *mname = PyUnicode_FromString("forward");
+    if (!mname || PyDict_SetItemString(sinfo, "method", mname)) Py_CLEAR(sinfo);
+    Py_XDECREF(mname);
+  }
   if (!sinfo || PyDict_Update(info, sinfo)) {
     Py_CLEAR(info);
     goto done;

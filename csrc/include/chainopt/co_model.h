@@ -450,7 +450,9 @@ int co_simulate(const co_model *m, const co_ring *ring, const co_simopts *opt, d
  * sensitivity right-hand side J(t, y) s + df/dp is assembled from the analytic muscle entries of
  * the leg's Jacobian, difference columns in (beta, beta_dot) and in the crank inputs (theta,
  * omega, alpha), the analytic derivatives of eq. (1) and the derivatives of the crank motion
- * with respect to the ring parameters from perturbed crank tables (co_sens.c).
+ * with respect to the ring parameters from perturbed crank tables (co_sens.c).  The adjoint
+ * method (co_sensopts.adjoint, co_adjoint.c) gives the same gradient from one backward
+ * integration per leg with the same Jacobian entries.
  * ------------------------------------------------------------------------------------------- */
 #define CO_NRING 5                    /* ring parameters (a, b, n1, n2, phi) */
 #define CO_NSENS (CO_NEXC + CO_NRING) /* largest number of sensitivity parameters */
@@ -468,6 +470,13 @@ typedef struct co_sensopts {
   double ring_step; /* step of the perturbed crank tables: relative for a and b, absolute for
                        n1, n2 and phi [rad]; 0 selects 1e-5 */
   int threads;      /* 1 or 2: integrate the two legs on two threads (same results) */
+  int adjoint;      /* 1: the gradient by the adjoint method (one backward integration of the
+                       leg's adjoint system and the parameter quadratures, co_adjoint.c); 0:
+                       forward sensitivities.  errcon then gives the parameter quadratures the
+                       state's tolerances (else 100 times looser ones) */
+  int checkpoint_steps; /* adjoint: integration steps between checkpoints of the forward
+                       solution; 0 selects 150.  Longer intervals skip most of the forward
+                       re-integration of the backward pass at 2 ny doubles per step of memory */
 } co_sensopts;
 
 typedef struct co_sensresult {
@@ -480,14 +489,20 @@ typedef struct co_sensresult {
   long nfsens[2];                /* sensitivity right-hand side calls */
   long nevals[2];                /* leg evaluations (co_leg_eval) spent in them */
   long nsens_errfails[2], nsens_niters[2], nsens_ncfails[2];
+  /* adjoint method (sopt->adjoint; nfsens and nevals then count the backward right-hand side
+   * calls and the leg evaluations they made) */
+  long adj_steps[2];             /* backward steps */
+  long adj_checkpoints[2];       /* checkpoints of the forward pass */
+  long adj_bytes[2];             /* checkpoint and interpolation memory [bytes] */
 } co_sensresult;
 
 /* co_simulate (samples_per_cycle treated as 0: no time series) plus the gradient of the mean
  * crank power.  With sopt->perimeter > 0 the ring is normalized first and res->mean_power is
  * the mean power of the normalized ring.  The sensitivities' corrector can shorten steps, so
- * the power agrees with co_simulate's to the integration tolerance, not bit for bit; without
- * sopt->errcon the sensitivities are not in the error test (their accuracy follows the
- * state's step sequence: tests/test_sensitivity.py measures it). */
+ * the power agrees with co_simulate's to the integration tolerance, not bit for bit (so does the
+ * adjoint method's: CVodeF refreshes the Newton matrix at each checkpoint); without
+ * sopt->errcon the forward sensitivities are not in the error test (their accuracy follows the
+ * state's step sequence: tests/test_sensitivity.py and tests/test_adjoint.py measure it). */
 int co_simulate_sens(const co_model *m, const co_ring *ring, const co_simopts *opt,
                      const co_sensopts *sopt, co_simresult *res, co_sensresult *sres, char *err,
                      size_t errsz);
