@@ -213,6 +213,13 @@ static int leg_setup(leg_run *r, const co_model *m, const co_crank *crank, const
   if (!flag) flag = CVodeSetUserData(mem, c);
   if (!flag) flag = CVodeSetMaxNumSteps(mem, opt->max_steps);
   if (!flag) flag = CVodeSetMaxStep(mem, T / 50.0);
+  /* The first step is set rather than estimated: CVODE's estimate depends on the first output
+   * time, which differs between the paper's path (output at the last two revolution ends) and
+   * steady cycles (every revolution end); with one first step both integrate the same steps,
+   * so an unsettled steady run is the paper's path exactly.  1e-3 T rtol is of the size of
+   * CVODE's estimates here (2.5e-9 to 4.8e-9 s at rtol 1e-5, 1.4e-11 to 2.7e-11 s at 1e-8 for
+   * 90 and 60 rpm); a too large first step is cut by the error test. */
+  if (!flag) flag = CVodeSetInitStep(mem, 1e-3 * T * opt->rtol);
   /* A tighter Newton convergence test than CVODE's 0.1 (and BDF order <= 4) keeps the local
    * error estimates clean at the model's remaining kinks (conditional-point blends, wrap
    * onsets): fewer steps at the same accuracy on this model (bench/, measured). */
@@ -337,6 +344,9 @@ static int leg_run_cycles(leg_run *r, const co_model *m, const co_crank *crank,
     }
     co_legin ink;
     co_leg_input(c, tout, &ink);
+    /* output evaluations solve cold and leave the warm starts alone, so that the integrated
+     * steps do not depend on the output times (samples, revolution ends) */
+    ink.wfib = NULL;
     const double *yv = NV_DATA_S(y);
     if (co_leg_eval(m, &ink, yv, NULL, &c->out)) {
       status = co_seterr(err, errsz, CO_ERR_NONFINITE, "%s leg: state outside the model at t = %g",
