@@ -15,7 +15,7 @@ from chainopt.design import DesignSpace
 from chainopt.optimize import Objective
 
 SIM = sys.modules["chainopt.simulate"]
-OPT = sys.modules["chainopt.optimize"]
+OPT = sys.modules["chainopt.objective"]
 
 
 @pytest.fixture(scope="module")

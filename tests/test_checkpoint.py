@@ -54,7 +54,7 @@ CHILD = textwrap.dedent(r'''
         out = {"x": r.x.tolist(), "f": r.f, "nfev": r.nfev, "history": r.history}
     else:
         import chainopt
-        O = sys.modules["chainopt.optimize"]
+        O = sys.modules["chainopt.objective"]
         if spec["kind"] == "fake":
             O._core = FakeCore
         r = chainopt.optimize(chainopt.Rider.default(), 90.0, checkpoint=spec["checkpoint"],
@@ -204,7 +204,7 @@ def _nlopt_evals(e):
 ])
 def test_optimize_killed_and_resumed_equals_an_uninterrupted_run(tmp_path, monkeypatch, rider,
                                                                   method, kill_in):
-    O = sys.modules["chainopt.optimize"]
+    O = sys.modules["chainopt.objective"]
 
     kw = dict(method=method, seed=4, max_evals=400, ring="free")
     monkeypatch.setattr(O, "_core", _FakeCore)
@@ -229,7 +229,7 @@ def test_optimize_killed_and_resumed_equals_an_uninterrupted_run(tmp_path, monke
 
 
 def test_optimize_replay_that_diverges_raises(tmp_path, monkeypatch, rider):
-    O = sys.modules["chainopt.optimize"]
+    O = sys.modules["chainopt.objective"]
 
     monkeypatch.setattr(O, "_core", _FakeCore)
     path = tmp_path / "opt.ckpt"

@@ -27,7 +27,7 @@ from chainopt import _checkpoint as ck
 from chainopt.anneal import anneal
 from chainopt.errors import ChainoptWarning, CheckpointError
 
-O = sys.modules["chainopt.optimize"]
+O = sys.modules["chainopt.objective"]
 
 # short real runs (the model, 2 cycles): a few seconds each
 SA = dict(ring="circular", method="sa", max_evals=24, seed=0, cycles=2)

@@ -59,7 +59,7 @@ class _FakeCore:
 def test_counters_beyond_the_budget_are_a_checkpoint_error(rider, tmp_path, monkeypatch):
     """A re-signed checkpoint whose objective counted more evaluations than the run may make
     used to leak the optimizer's private budget exception on resume."""
-    O = sys.modules["chainopt.optimize"]
+    O = sys.modules["chainopt.objective"]
     monkeypatch.setattr(O, "_core", _FakeCore)
     path = tmp_path / "opt.ckpt"
     kw = dict(method="sa", seed=0, max_evals=40, ring="circular", progress=False,

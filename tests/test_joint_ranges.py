@@ -170,7 +170,7 @@ def test_hip_range_bound_holds_for_admissible_foot_paths():
 
 
 def test_report_sentence_of_the_bound():
-    from chainopt.study import _bound_sentence
+    from chainopt.report import _bound_sentence
 
     assert _bound_sentence({"worst": 0.0, "at_crank_angle": 0.0}) == ""
     assert "4.1 deg, at 340 deg" in _bound_sentence({"worst": 4.12, "at_crank_angle": 340.0})

@@ -29,6 +29,7 @@ from .simulate import (ATOL_MAX, ENERGY_RESIDUAL_MAX, RTOL_MAX, EnergyAccount, S
 from .design import DesignSpace
 from .optimize import OptResult, gradient, optimize
 from . import study
+from . import report  # registers the study's report writers
 from . import parallel
 from . import export, joint_ranges, rings
 

@@ -512,7 +512,7 @@ def cmd_optimize(args) -> int:
 
 def cmd_reproduce(args) -> int:
     """The paper's study at 60, 90 and 120 rpm."""
-    from .study import REPRODUCE_BUDGET, reproduce
+    from .report import REPRODUCE_BUDGET, reproduce
 
     kw = {}
     if args.seeds is not None:

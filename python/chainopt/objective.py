@@ -1,0 +1,366 @@
+"""The objective of the optimizations: the mean crank power of design vectors (one C call per point
+or batch), its gradient by CVODES forward sensitivities, the re-simulation of a result at a
+tighter tolerance, and the CVODE tolerances the optimizers use.
+
+:class:`Objective` is what every optimizer of :mod:`chainopt.optimize` calls: it counts
+evaluations against a hard budget, scores failed and energy-inaccurate simulations as failed
+(:data:`FAILED`), keeps the best point, logs evaluations for checkpoints and replays them on
+resume.  :func:`gradient` is the public gradient of one design vector.
+"""
+
+from __future__ import annotations
+
+import collections
+import contextlib
+import math
+import os
+import signal
+import threading
+import time
+import warnings
+
+import numpy as np
+
+from . import _checkpoint as ck
+from . import _core
+from . import _validate as V
+from .design import N_EXC, DesignSpace
+from .errors import AccuracyError, ChainoptError, ChainoptWarning
+from .simulate import ENERGY_RESIDUAL_MAX, EnergyAccount, check_tolerances
+from .rider import Rider
+
+#: score of a point whose simulation failed [W]
+FAILED = -1.0e4
+_INTERRUPTED = "interrupted (Ctrl-C): best point so far"
+#: CVODE rtol = atol of derivative-free methods unless given (``bench/bench_tolerance.py``)
+DEFAULT_RTOL = 1e-5
+#: CVODE rtol = atol of gradient-based methods (and of :func:`gradient`) unless given
+GRADIENT_RTOL = 1e-6
+#: CVODE step limit per leg of the optimizers' gradient evaluations: ~15 times the steps of a
+#: normal one at GRADIENT_RTOL (~1200 per leg), so that a design whose dynamics turn very stiff
+#: fails in seconds instead of integrating 45 sensitivities over 200 000 tiny steps
+GRADIENT_MAX_STEPS = 20000
+
+
+class _BudgetSpent(Exception):
+    """An evaluation was asked for beyond the budget of the run or of its current stage."""
+
+
+class _Interrupted(KeyboardInterrupt):
+    """Ctrl-C was pressed during an optimization (raised at the next evaluation)."""
+
+
+@contextlib.contextmanager
+def _sigint_stops(obj):
+    """While active, Ctrl-C (SIGINT) does not raise wherever the interpreter happens to be
+    (inside NLopt's wrapper that leaves the optimizer calling on with an exception set: NLopt's
+    CRS2 keeps evaluating its population after a forced stop) but sets ``obj.interrupt``; the
+    next evaluation then raises :class:`_Interrupted`, which every driver turns into a clean
+    stop with the best point so far.  A second Ctrl-C raises KeyboardInterrupt at once.  Only
+    in the main thread (elsewhere Python delivers no signals), and not where SIGINT is ignored
+    (a background job)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    prev = signal.getsignal(signal.SIGINT)
+    if prev in (signal.SIG_IGN, None):
+        yield
+        return
+
+    def handler(signum, frame):
+        if obj.interrupt:
+            signal.signal(signal.SIGINT, prev)
+            raise KeyboardInterrupt
+        obj.interrupt = True
+
+    signal.signal(signal.SIGINT, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, prev)
+
+
+def _guarded(obj, fn):
+    """The NLopt callback around ``fn(z, grad)``: an exhausted budget or Ctrl-C stops NLopt
+    (nlopt.ForcedStop), and any later call is answered at once without simulating (some NLopt
+    methods call on after a forced stop)."""
+    import nlopt
+
+    halted = [False]
+
+    def f(z, grad):
+        if halted[0]:
+            return 0.0
+        try:
+            return fn(z, grad)
+        except (_BudgetSpent, _Interrupted) as exc:
+            halted[0] = True
+            raise nlopt.ForcedStop(str(exc) or type(exc).__name__) from None
+        except BaseException:
+            halted[0] = True  # NLopt re-raises it when it returns
+            raise
+
+    return f
+
+
+def _stop_message(obj) -> str:
+    return _INTERRUPTED if obj.interrupt else "maxeval reached"
+
+
+
+class Objective:
+    """Mean crank power of design vectors, one C call per point or batch.
+
+    ``limit``: the number of evaluations after which any further one raises
+    :class:`_BudgetSpent` (None: no limit); :meth:`stage` narrows it for one stage of a run."""
+
+    def __init__(self, rider: Rider, cadence_rpm: float, space: DesignSpace, *, rtol=1e-5,
+                 atol=1e-5, cycles=4, mode="chainline", threads=None):
+        self.rider, self.space = rider, space
+        self.cadence_rpm, self.rtol, self.atol, self.cycles, self.mode = (
+            cadence_rpm, rtol, atol, cycles, mode)
+        self.threads = threads or os.cpu_count() or 1
+        fixed = None if space.free_ring else space.fixed_ring()
+        if fixed is not None:
+            fixed.check_mode(mode)
+        # a fixed general ring is passed once, shared by every point of a batch; superellipse
+        # rings (free, circular, fixed) go as an (m, 5) array as they always have
+        self._shared_ring = fixed.params if fixed is not None and fixed.support else None
+        self.nfev = 0
+        self.nfail = 0
+        self.ngrad = 0
+        self.ninaccurate = 0    # evaluations rejected for their energy residual (in nfail)
+        self.limit = None      # hard cap on nfev (the run's max_evals)
+        self.interrupt = False  # Ctrl-C seen (set by _sigint_stops)
+        self.time_grad = 0.0
+        self.grad_times = []  # wall time of each successful gradient evaluation [s]
+        self.best = (-math.inf, None)
+        self.t0 = time.perf_counter()
+        self.trace = []  # (nfev, ngrad, seconds since t0, best power)
+        self.log = None  # [digest of x, power, failed] per evaluation while recording
+        self._replay = collections.deque()
+
+    @contextlib.contextmanager
+    def stage(self, budget: int):
+        """Within the block at most ``budget`` more evaluations (and never past ``limit``)."""
+        outer = self.limit
+        cap = self.nfev + int(budget)
+        self.limit = cap if outer is None else min(outer, cap)
+        try:
+            yield
+        finally:
+            self.limit = outer
+
+    def left(self) -> int | None:
+        """Evaluations left under ``limit`` (None: no limit)."""
+        return None if self.limit is None else max(0, self.limit - self.nfev)
+
+    def _admit(self, k: int) -> None:
+        if self.interrupt:
+            raise _Interrupted("interrupted (Ctrl-C)")
+        if self.limit is not None and self.nfev + k > self.limit:
+            raise _BudgetSpent(f"evaluation budget spent ({self.limit})")
+
+    def _record(self):
+        self.trace.append((self.nfev, self.ngrad, time.perf_counter() - self.t0, self.best[0]))
+
+    def _rings(self, X):
+        """The rings argument of a batch call for the points X."""
+        if self._shared_ring is not None:
+            return self._shared_ring
+        return np.array([self.space.ring_params(x) for x in X])
+
+    # ---- counters and the evaluation log (checkpoints)
+    def state(self) -> dict:
+        return {"nfev": self.nfev, "nfail": self.nfail, "ninaccurate": self.ninaccurate,
+                "best_f": self.best[0], "best_x": self.best[1]}
+
+    def set_state(self, d: dict) -> None:
+        self.nfev, self.nfail = int(d["nfev"]), int(d["nfail"])
+        self.ninaccurate = int(d["ninaccurate"])
+        self.best = (float(d["best_f"]),
+                     None if d["best_x"] is None else np.array(d["best_x"], float))
+
+    def record(self, replay=()) -> None:
+        """Log every evaluation from now on; the first ones are taken from ``replay`` (the log
+        of an interrupted run) instead of being simulated, after checking that they are asked
+        for the same points."""
+        self.log = [list(e) for e in replay]
+        self._replay = collections.deque(self.log)
+
+    @property
+    def replaying(self) -> bool:
+        return bool(self._replay)
+
+    def _replayed(self, X):
+        if len(self._replay) < len(X):
+            raise ck.CheckpointError("the checkpoint's evaluation log ends inside a batch")
+        p, st = np.empty(len(X)), np.zeros(len(X), int)
+        for i, x in enumerate(X):
+            digest, value, failed = self._replay.popleft()
+            self.ninaccurate += failed == "inaccurate"
+            if digest != ck.x_digest(x):
+                raise ck.CheckpointError(
+                    f"resuming from the checkpoint: evaluation {self.nfev + i + 1} asks for a "
+                    "different point than the interrupted run did, so the optimizer did not "
+                    "repeat itself (another NLopt version?); delete the checkpoint file or pass "
+                    "resume=False")
+            p[i], st[i] = float(value), int(bool(failed))
+        return p, st
+
+    def batch(self, X) -> np.ndarray:
+        X = np.atleast_2d(np.asarray(X, float))
+        self._admit(len(X))
+        if self._replay:
+            p, st = self._replayed(X)
+        else:
+            rings = self._rings(X)
+            excs = np.array([self.space.exc_vector(x) for x in X])
+            p, st, resid = _core.simulate_batch(self.rider.core, rings, excs, self.cadence_rpm,
+                                                threads=self.threads, cycles=self.cycles,
+                                                mode=self.mode, rtol=self.rtol,
+                                                atol=self.atol, residual=True)
+            # a point whose energy balance does not close is not trusted: an optimizer would
+            # favour its integration error (scored as failed, counted in ninaccurate)
+            bad = (st == 0) & ~(resid <= ENERGY_RESIDUAL_MAX)
+            self.ninaccurate += int(bad.sum())
+            st = np.where(bad, -100, st)
+            p = np.where(st == 0, p, np.nan)
+            if self.log is not None:
+                self.log.extend([ck.x_digest(x), float(v), "inaccurate" if b else bool(s != 0)]
+                                for x, v, s, b in zip(X, p, st, bad))
+        self.nfev += len(X)
+        self.nfail += int(np.sum(st != 0))
+        i = int(np.nanargmax(p)) if np.any(np.isfinite(p)) else -1
+        if i >= 0 and p[i] > self.best[0]:
+            self.best = (float(p[i]), X[i].copy())
+        self._record()
+        return p
+
+    def __call__(self, x) -> float:
+        v = self.batch(np.asarray(x)[None, :])[0]
+        return float(v) if np.isfinite(v) else FAILED
+
+    def value_and_grad(self, x) -> tuple[float, np.ndarray]:
+        """Mean crank power [W] of design vector x and its gradient dP/dx [W per unit of each
+        design variable: per unit A, per cycle fraction of mu and sigma, per unit n, per unit
+        relative scale a and b, per unit ring exponent, per degree of phi] by CVODES forward
+        sensitivities (:func:`gradient`).  A failed simulation returns (FAILED, zeros)."""
+        x = np.asarray(x, float)
+        self._admit(1)
+        t = time.perf_counter()
+        try:
+            p, g, resid = _gradient(self.rider, self.space, self.cadence_rpm, x,
+                                    rtol=self.rtol, atol=self.atol, cycles=self.cycles,
+                                    mode=self.mode, threads=min(2, self.threads),
+                                    max_steps=GRADIENT_MAX_STEPS)
+            if resid > ENERGY_RESIDUAL_MAX:
+                self.ninaccurate += 1
+                p = math.nan
+        except (ChainoptError, ValueError):
+            p, g = math.nan, None
+        dt = time.perf_counter() - t
+        self.time_grad += dt
+        self.nfev += 1
+        self.ngrad += 1
+        if not np.isfinite(p):
+            self.nfail += 1
+            self._record()
+            return FAILED, np.zeros(self.space.n)
+        self.grad_times.append(dt)
+        if p > self.best[0]:
+            self.best = (float(p), x.copy())
+        self._record()
+        return float(p), g
+
+    def sim_time(self, x, repeat: int = 3) -> float:
+        """Median wall time [s] of one plain simulation of x (not counted in nfev)."""
+        rings, exc = self._rings([x]), self.space.exc_vector(x)
+        ts = []
+        for _ in range(repeat):
+            t = time.perf_counter()
+            _core.simulate_batch(self.rider.core, rings, np.array([exc]),
+                                 self.cadence_rpm, threads=1, cycles=self.cycles, mode=self.mode,
+                                 rtol=self.rtol, atol=self.atol)
+            ts.append(time.perf_counter() - t)
+        return float(np.median(ts))
+
+
+def _gradient(rider, space, cadence_rpm, x, *, rtol, atol, cycles, mode, threads,
+              max_steps=200000):
+    """(power [W], dP/dx) of design vector x of `space` (chain rule in :func:`gradient`)."""
+    x = space.check(x)
+    exc = space.exc_vector(x)  # mu wrapped into [0, 1): d(wrapped)/dmu = 1
+    if space.free_ring:
+        a, b, n1, n2, phi_deg = x[N_EXC:N_EXC + 5]
+        raw, perimeter = (a, b, n1, n2, math.radians(phi_deg)), space.teeth * space.pitch
+    else:
+        raw, perimeter = space.fixed_ring().params, 0.0
+    info, g = _core.simulate_grad(rider.core, raw, exc, cadence_rpm, cycles=cycles, mode=mode,
+                                  rtol=rtol, atol=atol, perimeter=perimeter,
+                                  ring_grad=space.free_ring, threads=threads,
+                                  max_steps=max_steps)
+    if space.free_ring:
+        g = g.copy()
+        g[N_EXC + 4] *= math.pi / 180.0  # phi in degrees in x, radians in C
+    return (float(sum(info["mean_power"])), g,
+            EnergyAccount.from_info(info).relative_residual)
+
+
+def gradient(rider: Rider, cadence_rpm: float, x, ring="free", *, rtol: float = GRADIENT_RTOL,
+             atol: float | None = None, cycles: int = 4, mode: str = "chainline",
+             threads: int = 2, max_steps: int = 200000) -> tuple[float, np.ndarray]:
+    """Mean crank power [W] of design vector ``x`` (:class:`chainopt.design.DesignSpace` of
+    ``ring``: ``"free"``, ``"circular"`` or a fixed :class:`Chainring`) and its gradient
+    dP/dx (same layout as x) [W per unit of each variable; per degree for ``ring.phi_deg``].
+
+    The gradient comes from CVODES forward sensitivities of the simulation (one integration of
+    the 40 or 45 sensitivity systems with the state); through the design mapping it includes the
+    perimeter normalization of free rings (only a/b matters: a dP/da + b dP/db = 0) and the
+    wrap of mu into [0, 1).  ``rtol``/``atol``: CVODE tolerances (atol defaults to rtol); the
+    gradient agrees with central differences of tightly integrated powers to 5e-5 of its norm
+    (worst component) at rtol 1e-9 and to 4e-4 at the default 1e-6
+    (``tests/test_sensitivity.py``).  ``threads``: 1 or 2 (the legs in parallel).
+    ``max_steps``: CVODE step limit per leg.  Raises ``chainopt._core.IntegrationError`` if the
+    simulation fails.
+    """
+    if not isinstance(rider, Rider):
+        raise TypeError(f"rider must be a chainopt.Rider, got {type(rider).__name__}")
+    cadence_rpm = V.real("cadence_rpm", cadence_rpm, lo=0, lo_open=True, hi=400.0)
+    rtol, atol = check_tolerances(rtol, rtol if atol is None else atol)
+    cycles = V.integer("cycles", cycles, lo=1, hi=1000)
+    threads = V.integer("threads", threads, lo=1, hi=2)
+    max_steps = V.integer("max_steps", max_steps, lo=10)
+    space = DesignSpace(ring=ring)
+    p, g, resid = _gradient(rider, space, cadence_rpm, space.check(x), rtol=rtol,
+                            atol=atol, cycles=cycles, mode=mode, threads=threads,
+                            max_steps=max_steps)
+    if resid > ENERGY_RESIDUAL_MAX:
+        warnings.warn(f"the energy balance of the analysed cycle closes only to {resid:.2e} of "
+                      f"the crank work (more than ENERGY_RESIDUAL_MAX = "
+                      f"{ENERGY_RESIDUAL_MAX:g}): power and gradient may be inaccurate; use a "
+                      f"tighter rtol (now {rtol:g})", ChainoptWarning, stacklevel=2)
+    return p, g
+
+
+def verify_power(obj: "Objective", x) -> float:
+    """Mean crank power of design ``x`` re-simulated at rtol = atol = min(obj.rtol / 10, 1e-6)
+    (nan if that simulation fails).  Raises :class:`chainopt.AccuracyError` if even that
+    simulation's energy balance does not close to :data:`ENERGY_RESIDUAL_MAX`: its power would
+    mislead."""
+    rt = min(obj.rtol / 10.0, 1e-6)
+    space = obj.space
+    rings = (obj._shared_ring if obj._shared_ring is not None
+             else np.array([space.ring_params(x)]))
+    p, st, resid = _core.simulate_batch(obj.rider.core, rings,
+                                        np.array([space.exc_vector(x)]), obj.cadence_rpm,
+                                        threads=1, cycles=obj.cycles, mode=obj.mode, rtol=rt,
+                                        atol=rt, residual=True)
+    if st[0] != 0:
+        return math.nan
+    if not resid[0] <= ENERGY_RESIDUAL_MAX:
+        raise AccuracyError(f"the best point re-simulated at rtol = {rt:g} gives "
+                            f"{float(p[0]):.2f} W, but its energy balance closes only to "
+                            f"{resid[0]:.2e} of the crank work (ENERGY_RESIDUAL_MAX = "
+                            f"{ENERGY_RESIDUAL_MAX:g}): the result cannot be trusted")
+    return float(p[0])
