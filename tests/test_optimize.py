@@ -157,7 +157,7 @@ def test_optimize_improves_on_the_start_and_reports(rider):
 def test_optimize_rejects_bad_arguments(rider):
     with pytest.raises(ValueError, match=r"method must be one of"):
         chainopt.optimize(rider, 90, method="LN_FOO")
-    with pytest.raises(ValueError, match=r"ring must be one of 'free', 'circular'"):
+    with pytest.raises(ValueError, match=r"ring must be one of 'free', 'ellipse', 'circular'"):
         chainopt.optimize(rider, 90, ring="oval")
     with pytest.raises(ValueError, match=r"cadence_rpm must be > 0"):
         chainopt.optimize(rider, -5)

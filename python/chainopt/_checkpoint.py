@@ -414,7 +414,14 @@ def _check_nlopt(d, name, n, lower, upper) -> None:
 
 def _check_done(d, name, n, lower, upper) -> None:
     need_keys(d, name, ("x", "mean_crank_power", "nfev", "nfail", "message", "success",
-                        "history"), ("verified_power", "ninaccurate"))
+                        "history"), ("verified_power", "ninaccurate", "certificate", "starts"))
+    if "certificate" in d:
+        _check_certificate(d["certificate"], f"{name}.certificate")
+    if "starts" in d:
+        if not isinstance(d["starts"], list):
+            raise Invalid(f"{name}.starts is {_what(d['starts'])}, expected a list")
+        for i, e in enumerate(d["starts"]):
+            _check_start(e, f"{name}.starts[{i}]", n, lower, upper)
     if "ninaccurate" in d:
         need_int(d["ninaccurate"], f"{name}.ninaccurate", lo=0)
     if n is not None:
@@ -431,13 +438,42 @@ def _check_done(d, name, n, lower, upper) -> None:
         need_real(d["verified_power"], f"{name}.verified_power", nan=True)
 
 
+def _check_certificate(d, name) -> None:
+    """A convergence certificate (chainopt.optimize.Certificate.as_dict)."""
+    need_keys(d, name, ("projected_gradient", "active_bounds", "last_gain", "rounds",
+                        "converged", "rtol", "starts_agreeing", "starts"))
+    for k in ("projected_gradient", "last_gain", "rtol"):
+        need_real(d[k], f"{name}.{k}", nan=True)
+    if not isinstance(d["active_bounds"], list) or \
+            not all(isinstance(b, str) for b in d["active_bounds"]):
+        raise Invalid(f"{name}.active_bounds is {_what(d['active_bounds'])}, expected a list of "
+                      "strings")
+    need_int(d["rounds"], f"{name}.rounds", lo=0)
+    need_bool(d["converged"], f"{name}.converged")
+    for k in ("starts_agreeing", "starts"):
+        if d[k] is not None:
+            need_int(d[k], f"{name}.{k}", lo=0)
+
+
+def _check_start(d, name, n, lower, upper) -> None:
+    """One start's end point of method "converge" (chainopt.optimize.StartEnd.as_dict)."""
+    need_keys(d, name, ("x", "mean_crank_power", "certificate", "seed", "nfev", "message"))
+    if n is not None:
+        _check_point(need_array(d["x"], f"{name}.x", (n,)), f"{name}.x", lower, upper)
+    need_real(d["mean_crank_power"], f"{name}.mean_crank_power", nan=True)
+    _check_certificate(d["certificate"], f"{name}.certificate")
+    need_int(d["seed"], f"{name}.seed", lo=0)
+    need_int(d["nfev"], f"{name}.nfev", lo=0)
+    need_str(d["message"], f"{name}.message")
+
+
 def check_run_entry(entry, *, n=None, lower=None, upper=None, method=None,
                     max_evals=None) -> None:
     """Validate a :class:`RunCheckpoint` entry (chainopt.optimize's state): its keys, the
     objective's counters (never more evaluations than the run's ``max_evals``), the NLopt log,
     the result; raises :class:`Invalid`.  The annealing state inside ``"sa"`` is checked by
     anneal() when it loads it (it knows the chains and the schedule)."""
-    need_keys(entry, "the entry", (), ("sa", "nlopt", "done", "wall_time"))
+    need_keys(entry, "the entry", (), ("sa", "nlopt", "converge", "done", "wall_time"))
     if isinstance(max_evals, int):
         for part, obj_key in (("sa", "objective"), ("nlopt", "start"), ("done", None)):
             d = entry.get(part)
@@ -477,6 +513,19 @@ def check_run_entry(entry, *, n=None, lower=None, upper=None, method=None,
         if method == "sa":
             raise Invalid("the entry has an NLopt log but the method is 'sa'")
         _check_nlopt(entry["nlopt"], "nlopt", n, lower, upper)
+    if "converge" in entry:
+        if method is not None and not method.startswith("converge"):
+            raise Invalid(f"the entry has starts of method 'converge' but the method is "
+                          f"{method!r}")
+        cv = need_keys(entry["converge"], "converge", ("starts", "objective", "ngrad",
+                                                       "history"))
+        if not isinstance(cv["starts"], list):
+            raise Invalid(f"converge.starts is {_what(cv['starts'])}, expected a list")
+        for i, e in enumerate(cv["starts"]):
+            _check_start(e, f"converge.starts[{i}]", n, lower, upper)
+        _check_objective_state(cv["objective"], "converge.objective", n, lower, upper)
+        need_int(cv["ngrad"], "converge.ngrad", lo=0, hi=cv["objective"]["nfev"])
+        need_history(cv["history"], "converge.history")
 
 
 # --------------------------------------------------------------------------- the file

@@ -21,26 +21,60 @@ NLOPT_GRADIENT = ("LD_SLSQP", "LD_MMA", "LD_LBFGS")
 MULTISTART = {"starts": 4, "spread": 0.1, "screen": 0.5}
 
 
-def _nlopt_grad_run(alg, obj, x0, lo, hi, budget, hist, xtol_rel=1e-6, ftol_rel=1e-9):
+def ratio_constraint(space, max_ratio, lo, hi):
+    """NLopt inequality constraint c(z) = ratio(x) / max_ratio - 1 <= 0 in the unit box, with its
+    gradient by central differences of the ratio (step 1e-6 of each ring variable's range;
+    derived: the ratio, Dmax / Dmin by the C core, depends on the ring variables only and is
+    smooth away from the circle, where it is far inside any max_ratio > 1)."""
+    w = hi - lo
+    ring = range(len(lo) - len(space.ring_index), len(lo))
+
+    def c(z, grad):
+        x = lo + np.clip(z, 0.0, 1.0) * w
+        v = space.ring_ratio(x) / max_ratio - 1.0
+        if grad.size > 0:
+            grad[:] = 0.0
+            for i in ring:
+                h = 1e-6
+                xp, xm = x.copy(), x.copy()
+                xp[i] = min(hi[i], x[i] + h * w[i])
+                xm[i] = max(lo[i], x[i] - h * w[i])
+                grad[i] = ((space.ring_ratio(xp) - space.ring_ratio(xm)) / max_ratio
+                           / ((xp[i] - xm[i]) / w[i]))
+        return v
+
+    return c
+
+
+def _nlopt_grad_run(alg, obj, x0, lo, hi, budget, hist, xtol_rel=1e-6, ftol_rel=1e-9,
+                    start=None):
     """A gradient-based NLopt method in the unit box z = (x - lo) / (hi - lo), the objective
     divided by s = 20 |dP/dz(x0)| (so the first steepest-ascent step, the scaled gradient, is
     0.05 long: derived from the identity start Hessian of SLSQP and L-BFGS), with at most
-    ``budget`` evaluations (the start included).  Returns (x, message, success) as
-    :func:`_nlopt_run`."""
+    ``budget`` evaluations (the start included).  ``start``: (power, gradient) of x0 already
+    evaluated (then not evaluated again).  With ``obj.max_ratio`` the ratio limit is an NLopt
+    inequality constraint (:func:`ratio_constraint`; LD_SLSQP and LD_MMA take constraints,
+    LD_LBFGS does not).  Returns (x, message, success) as :func:`_nlopt_run`."""
     import nlopt
 
     budget = int(budget)
     if budget < 1 or obj.interrupt:
         return None, _stop_message(obj) if obj.interrupt else "no evaluations left", False
+    if obj.max_ratio is not None and alg == "LD_LBFGS":
+        raise ValueError("max_ratio needs a gradient method that takes constraints (LD_SLSQP "
+                         "or LD_MMA), not LD_LBFGS")
     with obj.stage(budget):
         w = hi - lo
         x0 = np.clip(np.asarray(x0, float), lo, hi)
-        try:
-            v0, g0 = obj.value_and_grad(x0)
-        except (_BudgetSpent, _Interrupted):
-            return None, _stop_message(obj), False
-        hist.append((obj.nfev, obj.best[0]))
-        if budget == 1 or v0 == FAILED:
+        if start is not None:
+            v0, g0 = start
+        else:
+            try:
+                v0, g0 = obj.value_and_grad(x0)
+            except (_BudgetSpent, _Interrupted):
+                return None, _stop_message(obj), False
+            hist.append((obj.nfev, obj.best[0]))
+        if (budget == 1 and start is None) or v0 == FAILED:
             return x0, "start point failed" if v0 == FAILED else "maxeval reached", False
         gz0 = float(np.linalg.norm(g0 * w))
         scale = 20.0 * gz0 if gz0 > 0 else 1.0
@@ -48,7 +82,7 @@ def _nlopt_grad_run(alg, obj, x0, lo, hi, budget, hist, xtol_rel=1e-6, ftol_rel=
         opt = nlopt.opt(getattr(nlopt, alg), len(x0))
         opt.set_lower_bounds(np.zeros(len(x0)))
         opt.set_upper_bounds(np.ones(len(x0)))
-        opt.set_maxeval(budget)  # the start evaluation is reused once, below
+        opt.set_maxeval(budget + (start is not None))  # the start is reused once, below
         opt.set_xtol_rel(xtol_rel)
         opt.set_ftol_rel(ftol_rel)
 
@@ -70,6 +104,9 @@ def _nlopt_grad_run(alg, obj, x0, lo, hi, budget, hist, xtol_rel=1e-6, ftol_rel=
             return v / scale
 
         opt.set_max_objective(_guarded(obj, f))
+        if obj.max_ratio is not None:
+            opt.add_inequality_constraint(ratio_constraint(obj.space, obj.max_ratio, lo, hi),
+                                          1e-9)
         try:
             z = opt.optimize((x0 - lo) / w)
             code = opt.last_optimize_result()

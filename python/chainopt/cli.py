@@ -31,7 +31,8 @@ from . import __version__
 from .chainring import Chainring, paper_optimum
 from .errors import ChainoptError
 from .export import EXPORT_TEETH_MAX
-from .study import QUICK_BUDGET
+from .optimize import DEFAULT_METHOD
+from .study import DEMO_BUDGET, DEMO_CV_OPTIONS, QUICK_BUDGET
 
 DEFAULT_OUT = "chainopt_output"
 #: Exit statuses: success, runtime error, usage error, interrupted.
@@ -198,16 +199,22 @@ def cmd_demo(args) -> int:
     from .study import optimal_ring
 
     budget = args.budget
-    print(f"\nQuick optimization at {cad:g} rpm (simulated annealing, {budget} evaluations per "
-          "arm; `chainopt reproduce` runs the paper's full study):")
-    st = optimal_ring(cadence_rpm=cad, method="sa", max_evals=budget, seed=args.seed,
-                      out=os.path.join(args.out, "optimize_90rpm"))
+    print(f"\nQuick optimization at {cad:g} rpm (method {DEFAULT_METHOD}: "
+          f"{DEMO_CV_OPTIONS['starts']} starts of annealing, then gradient steps; {budget} "
+          "evaluations per optimization; `chainopt reproduce` runs the paper's full study):")
+    st = optimal_ring(cadence_rpm=cad, method=DEFAULT_METHOD, max_evals=budget, seed=args.seed,
+                      out=os.path.join(args.out, "optimize_90rpm"), cv_options=DEMO_CV_OPTIONS)
     f = st.free.ring
     ori = "-" if f.is_circular else f"{f.orientation_deg:.1f} deg"
     print(f"  circular ring, optimized excitation  {st.circular.mean_crank_power:7.1f} W")
     print(f"  optimal ring                         {st.free.mean_crank_power:7.1f} W "
           f"({st.gain_percent:+.2f} %): ratio {f.ratio:.3f}, major axis {ori}, n1 = {f.n1:.2f}, "
           f"n2 = {f.n2:.2f}")
+    for label, r in (("circular", st.circular), ("optimal ring", st.free)):
+        print("  " + textwrap.fill(f"certificate, {label}: {r.certificate.summary()}", 96,
+                                   subsequent_indent="    "))
+        for note in r.bound_notes():
+            print(f"    on a bound: {note}")
     print("  (Rankin & Neptune 2008 at 90 rpm: 997.4 -> 1027.4 W, +3.0 %, ratio 1.29 at 91.8 deg)")
     _print_convergence_note(st)
     print(f"  report: {os.path.join(args.out, 'optimize_90rpm')}/")
@@ -505,6 +512,11 @@ def cmd_optimize(args) -> int:
     ori = "-" if f.is_circular else f"{f.orientation_deg:.1f} deg"
     print(f"  optimal ring: ratio {f.ratio:.3f}, major axis {ori}, n1 = {f.n1:.3f}, "
           f"n2 = {f.n2:.3f}")
+    for label, r in (("circular", st.circular), ("optimal ring", st.free)):
+        print("  " + textwrap.fill(f"certificate, {label}: {r.certificate.summary()}", 96,
+                                   subsequent_indent="    "))
+        for note in r.bound_notes():
+            print(f"    on a bound: {note}")
     _print_convergence_note(st)
     print(f"  report: {args.out}/ (result.json, summary.md, optimal_ring.png, cycle_*.png)")
     return 0
@@ -670,7 +682,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "42-tooth ring, then run a quick 90-rpm optimization of the "
                                    "excitation and the ring; print a summary, write figures.")
     d.add_argument("--out", default=DEFAULT_OUT, help="output folder (default: %(default)s)")
-    d.add_argument("--budget", type=int, default=QUICK_BUDGET,
+    d.add_argument("--budget", type=int, default=DEMO_BUDGET,
                    help="evaluations per optimization arm (default: %(default)s)")
     d.add_argument("--seed", type=int, default=0)
     d.set_defaults(func=cmd_demo)
@@ -740,7 +752,7 @@ def build_parser() -> argparse.ArgumentParser:
                          "files; default: every library ring")
     cp.add_argument("--cadence", type=float, default=90.0, help="rpm (default: %(default)s)")
     cp.add_argument("--rider", help="an OpenSim .osim model of the gait2392 family")
-    cp.add_argument("--method", default="sa",
+    cp.add_argument("--method", default=DEFAULT_METHOD,
                     help="optimizer of the common start, the circular ring's optimum with 4 x "
                          "BUDGET evaluations (default: %(default)s)")
     cp.add_argument("--start", metavar="RESULT_JSON",
@@ -796,8 +808,11 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter)
     o.add_argument("--cadence", type=float, default=90.0, help="rpm (default: %(default)s)")
     o.add_argument("--rider", help="an OpenSim .osim model of the gait2392 family")
-    o.add_argument("--method", default="sa",
-                   help="sa, pipeline[:GLOBAL+LOCAL], or an NLopt algorithm name (default: sa)")
+    o.add_argument("--method", default=DEFAULT_METHOD,
+                   help="converge (annealing starts, then gradient convergence with a "
+                        "certificate), sa (the paper's annealing), pipeline[:GLOBAL+LOCAL], "
+                        "multistart[:LD_...], or an NLopt algorithm name (default: "
+                        "%(default)s)")
     o.add_argument("--budget", type=int, default=0,
                    help=f"evaluations per optimization (default 2000; {QUICK_BUDGET} with "
                         "--quick)")
@@ -827,8 +842,9 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter)
     rp.add_argument("--cadences", type=float, nargs="+", default=[60.0, 90.0, 120.0])
     rp.add_argument("--rider", help="an OpenSim .osim model of the gait2392 family")
-    rp.add_argument("--method", default="pipeline:sa+LN_BOBYQA",
-                    help="optimizer (default: simulated annealing, then a BOBYQA polish)")
+    rp.add_argument("--method", default=DEFAULT_METHOD,
+                    help="optimizer (default: %(default)s: annealing starts, then gradient "
+                         "convergence with a certificate)")
     rp.add_argument("--budget", type=int, default=0,
                     help=f"evaluations per optimization (default 3000; {QUICK_BUDGET} with "
                          "--quick)")

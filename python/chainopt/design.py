@@ -7,14 +7,23 @@ SAR, then PSOAS, ...  Bounds from :func:`chainopt.excitation.search_bounds` (A i
 [-0.25, 1.25] cycle fractions, so that a burst centre can move across the cycle start -- mu is
 periodic and is wrapped into [0, 1) when decoded; sigma in [0.02, 0.5]; n in [1, 12]).
 
-Ring part (paper eq. 2): ``ring.a``, ``ring.b`` in [0.6, 1.4] (relative scale factors; the
-perimeter is normalized to the 42-tooth value, so only a/b matters and ratios from 0.43 to 2.33
-are reachable in either orientation, covering every published ring); ``ring.n1``, ``ring.n2``
-in [0.5, 2] (0.5: "smooth squares", the least exponent for which the paper-mode radius has a
-finite slope; 2: the convexity limit, so every point inside the bounds is a convex ring -- the
-convexity constraint of the paper is satisfied by construction, and :func:`chainopt.concavity`
-measures the violation when wider exponent bounds are given); ``ring.phi_deg`` in [0, 180) deg
-(eq. 2 is symmetric under a half turn).  The circular ring (a = b, n1 = n2 = 1) lies inside.
+Ring part (paper eq. 2), ``ring="free"``: ``ring.a``, ``ring.b`` in [0.5, 2] (relative scale
+factors; the perimeter is normalized to the 42-tooth value, so only a/b matters -- a dP/da +
+b dP/db = 0 -- and a/b from 0.25 to 4 is reachable in either orientation.  These bounds are not
+physical: they are wide enough that a ring's aspect is never what stops an optimizer (the
+largest ratio an optimum has reached is 2.5), and :func:`chainopt.optimize`'s gradient stage
+rescales (a, b) to geometric mean 1 between restarts -- the same ring -- so neither drifts onto
+its bound along the flat direction); ``ring.n1``, ``ring.n2`` in [0.5, 2] (0.5: "smooth
+squares", the least exponent for which the paper-mode radius has a finite slope; 2: the
+convexity limit, so every point inside the bounds is a convex ring -- the convexity constraint
+of the paper is satisfied by construction, and :func:`chainopt.concavity` measures the violation
+when wider exponent bounds are given; n <= 2 is a physical limit, the others are not);
+``ring.phi_deg`` in [0, 180) deg (eq. 2 is symmetric under a half turn).  The circular ring
+(a = b, n1 = n2 = 1) lies inside.
+
+``ring="ellipse"``: the ellipse variant, ``ring.a``, ``ring.b``, ``ring.phi_deg`` with
+n1 = n2 = 1 (43 variables), whose ratio Dmax / Dmin is max(a, b) / min(a, b) and whose
+orientation is phi (or phi + 90 deg): a ring that can be named by two numbers.
 """
 
 from __future__ import annotations
@@ -29,8 +38,15 @@ from .chainring import Chainring
 from .excitation import GROUPS, PARAM_NAMES, Excitation, search_bounds
 
 RING_NAMES = ("ring.a", "ring.b", "ring.n1", "ring.n2", "ring.phi_deg")
-RING_LOWER = np.array([0.6, 0.6, 0.5, 0.5, 0.0])
-RING_UPPER = np.array([1.4, 1.4, 2.0, 2.0, 180.0])
+RING_LOWER = np.array([0.5, 0.5, 0.5, 0.5, 0.0])
+RING_UPPER = np.array([2.0, 2.0, 2.0, 2.0, 180.0])
+#: which of the 5 ring parameters each ring kind optimizes (the others: n1 = n2 = 1)
+RING_KINDS = {"free": (0, 1, 2, 3, 4), "ellipse": (0, 1, 4)}
+#: why a ring bound is where it is, for reports of optima that end on one
+BOUND_NOTES = {"ring.n1 upper": "the convexity limit (physical)",
+               "ring.n2 upper": "the convexity limit (physical)",
+               "ring.phi_deg lower": "periodic (phi and phi + 180 deg are the same ring)",
+               "ring.phi_deg upper": "periodic (phi and phi + 180 deg are the same ring)"}
 N_EXC = 4 * len(GROUPS)
 
 
@@ -38,8 +54,9 @@ N_EXC = 4 * len(GROUPS)
 class DesignSpace:
     """Layout, names and bounds of the design vector.
 
-    ``ring``: ``"free"`` (45 variables), ``"circular"`` (40; the 42-tooth circle) or a
-    :class:`Chainring` of either kind (40; that ring fixed, e.g. one of :mod:`chainopt.rings`).
+    ``ring``: ``"free"`` (45 variables), ``"ellipse"`` (43: a, b, phi; n1 = n2 = 1),
+    ``"circular"`` (40; the 42-tooth circle) or a :class:`Chainring` of either kind (40; that
+    ring fixed, e.g. one of :mod:`chainopt.rings`).
     ``teeth`` and ``pitch`` set the perimeter of free rings.
     """
 
@@ -52,27 +69,65 @@ class DesignSpace:
 
     def __post_init__(self):
         if isinstance(self.ring, str):
-            V.choice("ring", self.ring, ("free", "circular"))
+            V.choice("ring", self.ring, ("free", "ellipse", "circular"))
         elif not isinstance(self.ring, Chainring):
-            raise TypeError(f"ring must be 'free', 'circular' or a Chainring, got {self.ring!r}")
+            raise TypeError(f"ring must be 'free', 'ellipse', 'circular' or a Chainring, got "
+                            f"{self.ring!r}")
         lo, hi = search_bounds()
         names = tuple(PARAM_NAMES)
         if self.free_ring:
-            lo, hi = np.r_[lo, RING_LOWER], np.r_[hi, RING_UPPER]
-            names = names + RING_NAMES
+            k = list(RING_KINDS[self.ring])
+            lo, hi = np.r_[lo, RING_LOWER[k]], np.r_[hi, RING_UPPER[k]]
+            names = names + tuple(RING_NAMES[i] for i in k)
         object.__setattr__(self, "names", names)
         object.__setattr__(self, "lower", np.asarray(lo, float))
         object.__setattr__(self, "upper", np.asarray(hi, float))
 
     @property
     def free_ring(self) -> bool:
-        """True when the ring's 5 parameters are part of the design vector."""
-        return isinstance(self.ring, str) and self.ring == "free"
+        """True when ring parameters are part of the design vector (``"free"``: 5,
+        ``"ellipse"``: 3)."""
+        return isinstance(self.ring, str) and self.ring in RING_KINDS
+
+    @property
+    def ring_index(self) -> tuple:
+        """Positions in (a, b, n1, n2, phi) of the ring parameters in the design vector."""
+        return RING_KINDS[self.ring] if self.free_ring else ()
 
     @property
     def n(self) -> int:
-        """Length of the design vector (40 or 45)."""
+        """Length of the design vector (40, 43 or 45)."""
         return len(self.names)
+
+    def ring5(self, x) -> np.ndarray:
+        """(a, b, n1, n2, phi_deg) of the ring of x (n1 = n2 = 1 for an ellipse); a free or
+        ellipse ring only."""
+        r = np.array([1.0, 1.0, 1.0, 1.0, 0.0])
+        r[list(self.ring_index)] = np.asarray(x, float)[N_EXC:]
+        return r
+
+    def ring_ratio(self, x) -> float:
+        """Dmax / Dmin of the ring of x, as :attr:`Chainring.ratio` computes it (the widths
+        between parallel tangents, by the C core)."""
+        return self.decode_ring(x).ratio
+
+    def decode_ring(self, x) -> Chainring:
+        """The Chainring of design vector x."""
+        if not self.free_ring:
+            return self.fixed_ring()
+        a, b, n1, n2, phi = self.ring5(x)
+        return Chainring.superellipse(a, b, n1, n2, phi % 180.0, teeth=self.teeth,
+                                      pitch=self.pitch)
+
+    def rescale_ring(self, x) -> np.ndarray:
+        """x with (a, b) scaled to geometric mean 1, clipped to the bounds: the same ring (only
+        a/b survives the perimeter normalization of eq. 2), away from the scale bounds."""
+        x = np.array(x, float)
+        if self.free_ring:
+            s = math.sqrt(x[N_EXC] * x[N_EXC + 1])
+            x[N_EXC:N_EXC + 2] /= s
+            x = np.clip(x, self.lower, self.upper)
+        return x
 
     def fixed_ring(self) -> Chainring | None:
         """The ring when it is not optimized (None for a free ring)."""
@@ -112,7 +167,7 @@ class DesignSpace:
         fixed Fourier ring its C-core dict (:attr:`Chainring.params`)."""
         if not self.free_ring:
             return self.fixed_ring().params
-        a, b, n1, n2, phi = x[N_EXC:N_EXC + 5]
+        a, b, n1, n2, phi = self.ring5(x)
         from . import _core
 
         phi = math.radians(phi)
@@ -123,21 +178,18 @@ class DesignSpace:
         """(Excitation, Chainring) of a design vector."""
         x = self.check(x)
         exc = Excitation.from_vector(self.exc_vector(x))
-        if self.free_ring:
-            a, b, n1, n2, phi = x[N_EXC:]
-            ring = Chainring.superellipse(a, b, n1, n2, phi, teeth=self.teeth, pitch=self.pitch)
-        else:
-            ring = self.fixed_ring()
-        return exc, ring
+        return exc, self.decode_ring(x)
 
     def encode(self, excitation: Excitation, ring: Chainring | None = None) -> np.ndarray:
-        """Design vector of an excitation (and, for a free ring, a superellipse ring)."""
+        """Design vector of an excitation (and, for a free or ellipse ring, a superellipse
+        ring; an ellipse design keeps a, b and phi of it)."""
         x = np.array(excitation.vector, float)
         if self.free_ring:
             ring = ring or Chainring.circular(self.teeth, self.pitch)
             phi = math.degrees(ring.phi) % 180.0
-            scale = max(ring.a, ring.b)
-            x = np.r_[x, ring.a / scale, ring.b / scale, ring.n1, ring.n2, phi]
+            scale = math.sqrt(ring.a * ring.b)  # geometric mean 1 (see rescale_ring)
+            r5 = np.array([ring.a / scale, ring.b / scale, ring.n1, ring.n2, phi])
+            x = np.r_[x, r5[list(self.ring_index)]]
         return np.clip(x, self.lower, self.upper)
 
     def circle_start(self, excitation: Excitation | None = None) -> np.ndarray:

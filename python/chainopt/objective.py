@@ -40,6 +40,13 @@ GRADIENT_RTOL = 1e-6
 #: normal one at GRADIENT_RTOL (~1200 per leg), so that a design whose dynamics turn very stiff
 #: fails in seconds instead of integrating 45 sensitivities over 200 000 tiny steps
 GRADIENT_MAX_STEPS = 20000
+#: CVODE rtol = atol of the gradient stage of method "converge": the restarts stop on a relative
+#: gain of 1e-5, which needs the power's scatter between neighbouring designs well below it
+#: (about 2e-5 at 1e-6, see chainopt.optimize's module notes; tighter at 1e-7)
+CONVERGE_RTOL = 1e-7
+#: relative slack of the max_ratio constraint: a point whose ratio exceeds max_ratio by more
+#: than this fraction is infeasible (NLopt's SLSQP meets its constraints to about 1e-8)
+RATIO_TOL = 1e-6
 
 
 class _BudgetSpent(Exception):
@@ -112,11 +119,21 @@ class Objective:
     """Mean crank power of design vectors, one C call per point or batch.
 
     ``limit``: the number of evaluations after which any further one raises
-    :class:`_BudgetSpent` (None: no limit); :meth:`stage` narrows it for one stage of a run."""
+    :class:`_BudgetSpent` (None: no limit); :meth:`stage` narrows it for one stage of a run.
+
+    ``max_ratio``: the largest ring ratio Dmax / Dmin allowed (None: any).  A point beyond it
+    (by more than :data:`RATIO_TOL`) never becomes the best point; while ``reject_infeasible``
+    (the annealing and derivative-free methods) it is not simulated at all but scored as failed
+    (counted in nfail), while a gradient stage (which hands NLopt the constraint itself) gets its
+    value."""
 
     def __init__(self, rider: Rider, cadence_rpm: float, space: DesignSpace, *, rtol=1e-5,
-                 atol=1e-5, cycles=4, mode="chainline", threads=None):
+                 atol=1e-5, cycles=4, mode="chainline", threads=None, max_ratio=None):
         self.rider, self.space = rider, space
+        self.max_ratio = None if max_ratio is None or not space.free_ring else float(max_ratio)
+        self.reject_infeasible = True
+        #: (x, power, gradient) of the last successful gradient evaluation
+        self.last_grad = None
         self.cadence_rpm, self.rtol, self.atol, self.cycles, self.mode = (
             cadence_rpm, rtol, atol, cycles, mode)
         self.threads = threads or os.cpu_count() or 1
@@ -211,31 +228,49 @@ class Objective:
     def batch(self, X) -> np.ndarray:
         X = np.atleast_2d(np.asarray(X, float))
         self._admit(len(X))
+        feasible = np.array([self.feasible(x) for x in X], bool)
         if self._replay:
             p, st = self._replayed(X)
         else:
-            rings = self._rings(X)
-            excs = np.array([self.space.exc_vector(x) for x in X])
-            p, st, resid = _core.simulate_batch(self.rider.core, rings, excs, self.cadence_rpm,
-                                                threads=self.threads, cycles=self.cycles,
-                                                mode=self.mode, rtol=self.rtol,
-                                                atol=self.atol, residual=True)
-            # a point whose energy balance does not close is not trusted: an optimizer would
-            # favour its integration error (scored as failed, counted in ninaccurate)
-            bad = (st == 0) & ~(resid <= ENERGY_RESIDUAL_MAX)
-            self.ninaccurate += int(bad.sum())
-            st = np.where(bad, -100, st)
-            p = np.where(st == 0, p, np.nan)
+            p, st = np.full(len(X), np.nan), np.full(len(X), -200)
+            # points beyond max_ratio are scored as failed without simulating them (status -200)
+            run = feasible if self.reject_infeasible else np.ones(len(X), bool)
+            if run.any():
+                p[run], st[run] = self._simulate(X[run])
             if self.log is not None:
-                self.log.extend([ck.x_digest(x), float(v), "inaccurate" if b else bool(s != 0)]
-                                for x, v, s, b in zip(X, p, st, bad))
+                self.log.extend([ck.x_digest(x), float(v),
+                                 "inaccurate" if s == -100 else bool(s != 0)]
+                                for x, v, s in zip(X, p, st))
         self.nfev += len(X)
         self.nfail += int(np.sum(st != 0))
-        i = int(np.nanargmax(p)) if np.any(np.isfinite(p)) else -1
+        ok = np.isfinite(p) & feasible
+        i = int(np.argmax(np.where(ok, p, -np.inf))) if ok.any() else -1
         if i >= 0 and p[i] > self.best[0]:
             self.best = (float(p[i]), X[i].copy())
         self._record()
         return p
+
+    def feasible(self, x) -> bool:
+        """True unless the ring of x exceeds ``max_ratio`` by more than :data:`RATIO_TOL`."""
+        if self.max_ratio is None:
+            return True
+        return self.space.ring_ratio(x) <= self.max_ratio * (1.0 + RATIO_TOL)
+
+    def _simulate(self, X):
+        """(power with NaN for failures, status) of the points X, simulated in one batch call;
+        status -100 marks a point whose energy residual is too large."""
+        rings = self._rings(X)
+        excs = np.array([self.space.exc_vector(x) for x in X])
+        p, st, resid = _core.simulate_batch(self.rider.core, rings, excs, self.cadence_rpm,
+                                            threads=self.threads, cycles=self.cycles,
+                                            mode=self.mode, rtol=self.rtol, atol=self.atol,
+                                            residual=True)
+        # a point whose energy balance does not close is not trusted: an optimizer would
+        # favour its integration error (scored as failed, counted in ninaccurate)
+        bad = (st == 0) & ~(resid <= ENERGY_RESIDUAL_MAX)
+        self.ninaccurate += int(bad.sum())
+        st = np.where(bad, -100, st)
+        return np.where(st == 0, p, np.nan), st
 
     def __call__(self, x) -> float:
         v = self.batch(np.asarray(x)[None, :])[0]
@@ -268,7 +303,8 @@ class Objective:
             self._record()
             return FAILED, np.zeros(self.space.n)
         self.grad_times.append(dt)
-        if p > self.best[0]:
+        self.last_grad = (x.copy(), float(p), g)
+        if p > self.best[0] and self.feasible(x):
             self.best = (float(p), x.copy())
         self._record()
         return float(p), g
@@ -292,7 +328,7 @@ def _gradient(rider, space, cadence_rpm, x, *, rtol, atol, cycles, mode, threads
     x = space.check(x)
     exc = space.exc_vector(x)  # mu wrapped into [0, 1): d(wrapped)/dmu = 1
     if space.free_ring:
-        a, b, n1, n2, phi_deg = x[N_EXC:N_EXC + 5]
+        a, b, n1, n2, phi_deg = space.ring5(x)
         raw, perimeter = (a, b, n1, n2, math.radians(phi_deg)), space.teeth * space.pitch
     else:
         raw, perimeter = space.fixed_ring().params, 0.0
@@ -303,6 +339,8 @@ def _gradient(rider, space, cadence_rpm, x, *, rtol, atol, cycles, mode, threads
     if space.free_ring:
         g = g.copy()
         g[N_EXC + 4] *= math.pi / 180.0  # phi in degrees in x, radians in C
+        # the ellipse keeps dP/da, dP/db, dP/dphi (n1 = n2 = 1 are not design variables)
+        g = np.r_[g[:N_EXC], g[N_EXC:][list(space.ring_index)]]
     return (float(sum(info["mean_power"])), g,
             EnergyAccount.from_info(info).relative_residual)
 
@@ -364,3 +402,38 @@ def verify_power(obj: "Objective", x) -> float:
                             f"{resid[0]:.2e} of the crank work (ENERGY_RESIDUAL_MAX = "
                             f"{ENERGY_RESIDUAL_MAX:g}): the result cannot be trusted")
     return float(p[0])
+
+
+#: a variable within this fraction of its range from a bound is at that bound (certificates)
+BOUND_TOL = 1e-6
+
+
+def projected_gradient(space, x, g, power, *, max_ratio=None, constraint_grad=None):
+    """The projected-gradient norm of a maximum and the bounds that hold it:
+    ``(norm, active)``.
+
+    Scaling (derived): the gradient in the unit box, dP/dz_i = dP/dx_i (upper_i - lower_i),
+    divided by |P|; so the norm is the relative power gain per unit step across the box, and a
+    step of 1 % of every range along the projected gradient gains about 0.01 x norm of the power
+    (to first order).  Projection: a component whose variable is at a bound (within
+    :data:`BOUND_TOL` of its range) and whose gradient points out of the box is zeroed (the
+    bound holds it; it is listed in ``active`` as ``"NAME lower"`` / ``"NAME upper"``).  With
+    ``max_ratio`` and the ring's ratio at it (within 1e-6) and the constraint's gradient
+    ``constraint_grad`` (in the unit box) pointing along the power's, the component along the
+    constraint gradient is removed as well (``"ratio <= MAX"`` in ``active``; the
+    multiplier of one active constraint, derived from the KKT conditions)."""
+    x = np.asarray(x, float)
+    w = space.upper - space.lower
+    gz = np.asarray(g, float) * w / max(abs(float(power)), 1e-300)
+    z = (x - space.lower) / w
+    at_lo, at_hi = z <= BOUND_TOL, z >= 1.0 - BOUND_TOL
+    hold = (at_lo & (gz < 0)) | (at_hi & (gz > 0))
+    active = [f"{space.names[i]} {'lower' if at_lo[i] else 'upper'}" for i in np.flatnonzero(hold)]
+    pg = np.where(hold, 0.0, gz)
+    if max_ratio is not None and constraint_grad is not None and space.free_ring:
+        c = np.where(hold, 0.0, np.asarray(constraint_grad, float))
+        at_limit = space.ring_ratio(x) >= max_ratio * (1.0 - 1e-6)
+        if at_limit and float(c @ c) > 0 and float(pg @ c) > 0:
+            pg = pg - (float(pg @ c) / float(c @ c)) * c
+            active.append(f"ratio <= {max_ratio:g}")
+    return float(np.linalg.norm(pg)), tuple(active)

@@ -49,21 +49,116 @@ from . import _validate as V
 from .anneal import anneal
 from .chainring import Chainring
 from .design import DesignSpace
-from .errors import OptimizationError
+from .errors import AccuracyError, OptimizationError
 from .simulate import ENERGY_RESIDUAL_MAX, RTOL_MAX, check_tolerances
 from .excitation import Excitation
 from .rider import Rider
 # the objective and the NLopt drivers live in their own modules; their public names (and the
 # private ones scripts used) stay importable from here
-from .objective import (DEFAULT_RTOL, FAILED, GRADIENT_MAX_STEPS, GRADIENT_RTOL,  # noqa: F401
-                        _INTERRUPTED, Objective, _BudgetSpent, _gradient, _guarded,
-                        _Interrupted, _sigint_stops, _stop_message, gradient, verify_power)
+from .objective import (CONVERGE_RTOL, DEFAULT_RTOL, FAILED, GRADIENT_MAX_STEPS,  # noqa: F401
+                        GRADIENT_RTOL, RATIO_TOL, _INTERRUPTED, Objective, _BudgetSpent,
+                        _gradient, _guarded, _Interrupted, _sigint_stops, _stop_message,
+                        gradient, projected_gradient, verify_power)
 from ._nlopt import (MULTISTART, NLOPT_GLOBAL, NLOPT_GRADIENT, NLOPT_LOCAL,  # noqa: F401
-                     _multistart, _nlopt_grad_run, _nlopt_run)
+                     _multistart, _nlopt_grad_run, _nlopt_run, ratio_constraint)
 
-METHODS = ("sa", "pipeline", "multistart") + NLOPT_GLOBAL + NLOPT_LOCAL + NLOPT_GRADIENT
+METHODS = ("converge", "sa", "pipeline", "multistart") + NLOPT_GLOBAL + NLOPT_LOCAL + \
+    NLOPT_GRADIENT
+#: the default method of :func:`optimize` and of the studies
+DEFAULT_METHOD = "converge"
+#: method "converge" (``cv_options``): ``starts`` independent starts (at least 3 distinct by
+#: default), each a global stage -- ``"sa"``: the paper's annealing from x0 with seed
+#: ``seed + k`` and the share ``global_share`` of the start's budget; ``"perturb"``: x0 and
+#: x0 + N(0, ``spread`` x range) -- then the gradient method ``local`` at CVODE rtol = atol
+#: ``rtol``, restarted (``round_evals`` evaluations a round) until the last restart gained less
+#: than ``gain_tol`` (relative) and the projected gradient (:func:`projected_gradient`) is below
+#: ``pg_tol``, or until two restarts in a row gained less than ``gain_tol`` (stalled), or the
+#: start's budget is spent.  pg_tol = gain_tol / 0.01: a step of 1 % of every range along the
+#: projected gradient would gain at most gain_tol to first order.  The starts share the budget
+#: evenly (what one leaves goes to the next); the best start is the result.
+CONVERGE = {"starts": 3, "global": "sa", "global_share": 0.5, "local": "LD_SLSQP",
+            "rtol": CONVERGE_RTOL, "round_evals": 40, "gain_tol": 1e-5, "pg_tol": 1e-3,
+            "spread": 0.1}
+#: starts whose verified power is within this fraction of the best one's agree
+AGREE_TOL = 1e-3
 
 
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """How sure an optimum is (:attr:`OptResult.certificate`).
+
+    ``projected_gradient``: norm of the power's gradient in the unit box, relative to the power,
+    with the components that a bound holds zeroed (:func:`projected_gradient`; nan when no
+    gradient was computed at the point); ``active_bounds``: the bounds (and the ratio limit)
+    that hold it, e.g. ``("ring.n2 upper",)``; ``last_gain``: relative power gain of the last
+    restart of the gradient stage (nan without restarts); ``rounds``: restarts; ``converged``:
+    the stopping test held (method ``"converge"``: last gain < gain_tol and projected gradient
+    < pg_tol; other methods: the projected gradient alone); ``rtol``: CVODE tolerance of the
+    gradient; ``starts_agreeing`` of ``starts``: how many starts ended within
+    :data:`AGREE_TOL` (0.1 %) of the best power (None for one start's own certificate)."""
+
+    projected_gradient: float = math.nan
+    active_bounds: tuple = ()
+    last_gain: float = math.nan
+    rounds: int = 0
+    converged: bool = False
+    rtol: float = math.nan
+    starts_agreeing: int | None = None
+    starts: int | None = None
+
+    def as_dict(self) -> dict:
+        return {"projected_gradient": self.projected_gradient,
+                "active_bounds": list(self.active_bounds), "last_gain": self.last_gain,
+                "rounds": self.rounds, "converged": self.converged, "rtol": self.rtol,
+                "starts_agreeing": self.starts_agreeing, "starts": self.starts}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Certificate":
+        def real(v):
+            return math.nan if v is None else float(v)
+
+        return cls(real(d.get("projected_gradient")), tuple(d.get("active_bounds", ())),
+                   real(d.get("last_gain")), int(d.get("rounds", 0)),
+                   bool(d.get("converged", False)), real(d.get("rtol")),
+                   None if d.get("starts_agreeing") is None else int(d["starts_agreeing"]),
+                   None if d.get("starts") is None else int(d["starts"]))
+
+    def summary(self) -> str:
+        """One line: the certificate's numbers."""
+        agree = ("" if self.starts is None else
+                 f"; {self.starts_agreeing} of {self.starts} starts within "
+                 f"{100 * AGREE_TOL:g} % of the best")
+        bounds = ", ".join(self.active_bounds) or "none"
+        return (f"{'converged' if self.converged else 'NOT converged'}: projected gradient "
+                f"{self.projected_gradient:.2e}, last restart's gain {self.last_gain:.1e} "
+                f"({self.rounds} restarts), active bounds: {bounds}{agree}")
+
+
+@dataclass(frozen=True)
+class StartEnd:
+    """Where one start of a multi-start method ended: its design vector ``x``, its power
+    ``mean_crank_power`` [W] (re-simulated as :attr:`OptResult.mean_crank_power` is), its
+    ``certificate``, its ``seed``, the evaluations it used (``nfev``) and a ``message``."""
+
+    x: np.ndarray
+    mean_crank_power: float
+    certificate: Certificate
+    seed: int
+    nfev: int
+    message: str
+
+    def as_dict(self) -> dict:
+        return {"x": [float(v) for v in self.x], "mean_crank_power": self.mean_crank_power,
+                "certificate": self.certificate.as_dict(), "seed": self.seed, "nfev": self.nfev,
+                "message": self.message}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "StartEnd":
+        return cls(np.asarray(d["x"], float), float(d["mean_crank_power"]),
+                   Certificate.from_dict(d["certificate"]), int(d["seed"]), int(d["nfev"]),
+                   str(d["message"]))
 
 
 @dataclass(frozen=True)
@@ -104,6 +199,41 @@ class OptResult:
     #: evaluations rejected (scored as failed, counted in nfail) because their energy residual
     #: exceeded :data:`chainopt.simulate.ENERGY_RESIDUAL_MAX`
     ninaccurate: int = 0
+    #: how sure the optimum is (:class:`Certificate`)
+    certificate: Certificate = field(default_factory=Certificate)
+    #: every start's end point (:class:`StartEnd`), best first (method "converge"; empty for
+    #: single-start methods)
+    starts: tuple = ()
+    #: the ratio limit the run enforced (None: none)
+    max_ratio: float | None = None
+
+    @property
+    def ratio(self) -> float:
+        """Dmax / Dmin of the result's ring."""
+        return self.ring.ratio
+
+    @property
+    def orientation_deg(self) -> float:
+        """Orientation of the result ring's major axis [deg] (nan for a circle)."""
+        return self.ring.orientation_deg
+
+    def bound_notes(self) -> list:
+        """Sentences for the active bounds of the certificate: which bound holds the optimum,
+        and whether it is physical (:data:`chainopt.design.BOUND_NOTES`) or a limit of the
+        search (an arbitrary bound or the requested max_ratio)."""
+        from .design import BOUND_NOTES
+
+        out = []
+        for b in self.certificate.active_bounds:
+            why = BOUND_NOTES.get(b)
+            if why is None and b.split()[0].endswith(".A"):
+                why = "an excitation of 0 or 1 (physical)"
+            if why is None:
+                why = ("the requested ratio limit" if b.startswith("ratio") else
+                       "a bound of the search space, not of the physics: the optimum may lie "
+                       "beyond it")
+            out.append(f"{b}: {why}")
+        return out
 
     @property
     def sim_equivalents(self) -> float:
@@ -208,12 +338,225 @@ def _run_sa(obj, space, x0, budget, seed, chains, sa_options, bar, ckpt=None):
                   chains=chains or 2, callback=bar, **opts)
 
 
-def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str = "sa", *,
-             seed: int = 0, max_evals: int = 5000, x0=None, chains: int | None = None,
-             threads: int | None = None, rtol: float | None = None, atol: float | None = None,
-             mode: str = "chainline", progress: bool | None = None, sa_options=None,
-             cycles: int = 4, checkpoint=None, checkpoint_every: float = 30.0,
-             resume: bool = False, ms_options=None) -> OptResult:
+def _cv_options(cv_options) -> dict:
+    """CONVERGE updated by ``cv_options``, checked (ValueError/TypeError naming the key)."""
+    if cv_options is not None and not isinstance(cv_options, dict):
+        raise TypeError(f"cv_options must be a dict or None, got {cv_options!r}")
+    opts = dict(CONVERGE)
+    opts.update(cv_options or {})
+    unknown = sorted(set(opts) - set(CONVERGE), key=str)
+    if unknown:
+        raise ValueError(f"unknown cv_options {unknown}; known: {sorted(CONVERGE)}")
+    opts["starts"] = V.integer("cv_options['starts']", opts["starts"], lo=1, hi=1000)
+    V.choice("cv_options['global']", opts["global"], ("sa", "perturb"))
+    opts["global_share"] = V.real("cv_options['global_share']", opts["global_share"], lo=0,
+                                  hi=1, hi_open=True)
+    V.choice("cv_options['local']", opts["local"], ("LD_SLSQP", "LD_MMA", "LD_LBFGS"))
+    opts["rtol"] = check_tolerances(opts["rtol"], opts["rtol"])[0]
+    opts["round_evals"] = V.integer("cv_options['round_evals']", opts["round_evals"], lo=2)
+    for k in ("gain_tol", "pg_tol", "spread"):
+        opts[k] = V.real(f"cv_options['{k}']", opts[k], lo=0, lo_open=True)
+    return opts
+
+
+def _certify(obj, x, v, g, *, gain=math.nan, rounds=0, converged=None, pg_tol=None):
+    """Certificate of the point x of power v and gradient g (None: not computed)."""
+    if g is None or not math.isfinite(v) or v == FAILED:
+        return Certificate(last_gain=gain, rounds=rounds, converged=False, rtol=obj.rtol)
+    cg = None
+    if obj.max_ratio is not None:
+        cg = np.zeros(obj.space.n)
+        ratio_constraint(obj.space, obj.max_ratio, obj.space.lower, obj.space.upper)(
+            (x - obj.space.lower) / (obj.space.upper - obj.space.lower), cg)
+    pg, active = projected_gradient(obj.space, x, g, v, max_ratio=obj.max_ratio,
+                                    constraint_grad=cg)
+    if converged is None:
+        converged = pg < (pg_tol if pg_tol is not None else CONVERGE["pg_tol"])
+    return Certificate(pg, active, gain, rounds, bool(converged), obj.rtol)
+
+
+def _value_grad_at(obj, x):
+    """(power, gradient) at x: the objective's last gradient evaluation when it was at x,
+    else a new one."""
+    lg = obj.last_grad
+    if lg is not None and np.array_equal(lg[0], x):
+        return lg[1], lg[2]
+    return obj.value_and_grad(x)
+
+
+def _rescaled(obj, x, v, g):
+    """x with the ring's (a, b) at geometric mean 1 (the same ring), and its gradient: with
+    a' = a / s, dP/da' = s dP/da (derived: P depends on a/b only)."""
+    space = obj.space
+    if not space.free_ring or g is None:
+        return x, g
+    from .design import N_EXC
+
+    s_ = math.sqrt(x[N_EXC] * x[N_EXC + 1])
+    xr = space.rescale_ring(x)
+    if not np.allclose(xr[N_EXC:N_EXC + 2] * s_, x[N_EXC:N_EXC + 2], rtol=1e-12):
+        return x, g  # clipped: not the same ring; keep x as it is
+    g = np.array(g, float)
+    g[N_EXC:N_EXC + 2] *= s_
+    return xr, g
+
+
+def _converge_local(obj, xs, budget, cv, hist):
+    """The gradient stage of one start of method "converge", from xs with at most ``budget``
+    evaluations: ``cv['local']`` restarted from its best point until the stopping test holds
+    (:data:`CONVERGE`).  Returns (x, power, Certificate, message) or None if the start point
+    failed."""
+    space = obj.space
+    lo, hi = space.lower, space.upper
+    stop_at = obj.nfev + int(budget)
+    gain, prev_gain, rounds = math.nan, math.nan, 0
+    x = np.clip(np.asarray(xs, float), lo, hi)
+    v = -math.inf
+    cert = Certificate(rtol=obj.rtol)
+    try:
+        with obj.stage(budget):
+            v, g = obj.value_and_grad(x)
+            hist.append((obj.nfev, obj.best[0]))
+            if v == FAILED:
+                return None
+            x, g = _rescaled(obj, x, v, g)
+            cert = _certify(obj, x, v, g, converged=False)
+            while True:
+                if rounds >= 1 and gain < cv["gain_tol"] and \
+                        cert.projected_gradient < cv["pg_tol"]:
+                    cert = _certify(obj, x, v, g, gain=gain, rounds=rounds, converged=True)
+                    return x, v, cert, "converged"
+                if rounds >= 1 and gain == 0.0:
+                    # a restart from the same point with the same gradient repeats the round
+                    return x, v, cert, (f"stalled: the last restart gained nothing; projected "
+                                        f"gradient {cert.projected_gradient:.2e} (pg_tol "
+                                        f"{cv['pg_tol']:g})")
+                if rounds >= 2 and gain < cv["gain_tol"] and prev_gain < cv["gain_tol"]:
+                    return x, v, cert, (f"stalled: two restarts gained < {cv['gain_tol']:g}; "
+                                        f"projected gradient {cert.projected_gradient:.2e} "
+                                        f"(pg_tol {cv['pg_tol']:g})")
+                left = stop_at - obj.nfev
+                if left < 2 or obj.interrupt:
+                    return x, v, cert, (_INTERRUPTED if obj.interrupt
+                                        else "budget spent before convergence")
+                obj.best = (v, x.copy())
+                _, m, _ = _nlopt_grad_run(cv["local"], obj, x, lo, hi,
+                                          min(cv["round_evals"], left), hist, start=(v, g))
+                rounds += 1
+                prev_gain = gain
+                vb, xb = obj.best
+                if not vb > v:
+                    gain = 0.0
+                else:
+                    # the round's best point, with its gradient (evaluated again if the round
+                    # found it by a value-only evaluation; that value then stands)
+                    v1, g1 = _value_grad_at(obj, xb)
+                    if v1 == FAILED:
+                        cert = Certificate(last_gain=(vb - v) / abs(v), rounds=rounds,
+                                           rtol=obj.rtol)
+                        return xb, vb, cert, "the gradient at the best point failed"
+                    gain = (v1 - v) / abs(v)
+                    x, g = _rescaled(obj, xb, v1, g1)
+                    v = v1
+                cert = _certify(obj, x, v, g, gain=gain, rounds=rounds, converged=False)
+                if m == _INTERRUPTED:
+                    return x, v, cert, _INTERRUPTED
+    except (_BudgetSpent, _Interrupted):
+        msg = _INTERRUPTED if obj.interrupt else "budget spent before convergence"
+        if obj.best[1] is not None and obj.best[0] > v:  # found after the last certified point
+            vb, xb = obj.best
+            return xb, vb, Certificate(last_gain=(vb - v) / abs(v) if math.isfinite(v)
+                                       else math.nan, rounds=rounds, rtol=obj.rtol), msg
+        return x, v, cert, msg
+
+
+def _converge(obj, space, x0, max_evals, seed, chains, sa_options, bar, cv, free_tol, hist,
+              ckpt=None):
+    """Method "converge" (:data:`CONVERGE`): the starts one after another; returns (StartEnd
+    list, best first; message).  With a checkpoint, each finished start is saved (with the
+    objective's counters and the history), and a resumed run continues with the next start;
+    the start in progress when a run was killed is run again from its beginning."""
+    K = cv["starts"]
+    ends = []
+    if ckpt is not None:
+        st = ckpt.entry.get("converge")
+        if st is not None:
+            ends = [StartEnd.from_dict(d) for d in st["starts"]]
+            obj.set_state(st["objective"])
+            obj.ngrad = int(st["ngrad"])
+            hist[:] = [tuple(h) for h in st["history"]]
+    rng = np.random.default_rng(seed)
+    perturb = [None] + [rng.normal(0.0, cv["spread"], space.n) for _ in range(K - 1)]
+    for k in range(len(ends), K):
+        left = max_evals - obj.nfev
+        if left < 1 or obj.interrupt:
+            break
+        per = left // (K - k)
+        if per < 1:
+            break
+        n0 = obj.nfev
+        obj.rtol, obj.atol = free_tol
+        obj.best = (-math.inf, None)
+        obj.reject_infeasible = True
+        xs = x0
+        gmsg = ""
+        if cv["global"] == "sa" and per >= 4:
+            gb = max(2, int(round(per * cv["global_share"])))
+            res = _run_sa(obj, space, x0, gb, seed + k, chains, sa_options, bar)
+            hist.extend((n0 + int(e[0]), e[1]) for e in res.history)
+            gmsg = f"sa (seed {seed + k}, {obj.nfev - n0} evaluations): {res.message}; "
+            if obj.best[1] is not None:
+                xs = obj.best[1]
+        elif perturb[k] is not None:
+            xs = np.clip(x0 + perturb[k] * (space.upper - space.lower), space.lower,
+                         space.upper)
+            if not obj.feasible(xs):
+                xs = x0
+        if obj.interrupt:
+            if obj.best[1] is not None:
+                v = obj.best[0]
+                ends.append(StartEnd(obj.best[1].copy(), v, Certificate(rtol=obj.rtol),
+                                     seed + k, obj.nfev - n0, gmsg + _INTERRUPTED))
+            break
+        obj.rtol = obj.atol = cv["rtol"]
+        obj.best = (-math.inf, None)
+        obj.reject_infeasible = False
+        out = _converge_local(obj, xs, per - (obj.nfev - n0), cv, hist)
+        if out is None:
+            ends.append(StartEnd(np.asarray(xs, float), math.nan,
+                                 Certificate(rtol=obj.rtol), seed + k, obj.nfev - n0,
+                                 gmsg + f"{cv['local']}: the start point failed"))
+        else:
+            x, v, cert, m = out
+            try:
+                pv = verify_power(obj, x)
+            except AccuracyError:
+                pv = math.nan
+            ends.append(StartEnd(np.asarray(x, float), pv if math.isfinite(pv) else v, cert,
+                                 seed + k, obj.nfev - n0, gmsg + f"{cv['local']}: {m}"))
+        if ckpt is not None and not obj.interrupt:
+            ckpt.entry["converge"] = {"starts": [e.as_dict() for e in ends],
+                                      "objective": obj.state(), "ngrad": obj.ngrad,
+                                      "history": [list(h) for h in hist]}
+            ckpt.write()
+        if obj.interrupt:
+            break
+    ok = [e for e in ends if math.isfinite(e.mean_crank_power)]
+    ok.sort(key=lambda e: -e.mean_crank_power)
+    ends = ok + [e for e in ends if not math.isfinite(e.mean_crank_power)]
+    msg = f"converge: {len(ends)} of {K} starts"
+    if ends:
+        msg += "; best start: " + ends[0].message
+    return ends, msg
+
+
+def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free",
+             method: str = DEFAULT_METHOD, *, seed: int = 0, max_evals: int = 5000, x0=None,
+             chains: int | None = None, threads: int | None = None, rtol: float | None = None,
+             atol: float | None = None, mode: str = "chainline", progress: bool | None = None,
+             sa_options=None, cycles: int = 4, checkpoint=None, checkpoint_every: float = 30.0,
+             resume: bool = False, ms_options=None, cv_options=None, max_ratio=None,
+             certify: bool = False) -> OptResult:
     """Maximize the mean crank power of the analysed cycle over the excitation (and ring).
 
     ``ring``: ``"free"`` (the paper's 45 variables), ``"circular"`` or a fixed
@@ -297,6 +640,10 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str =
         ms_alg = method.split(":", 1)[1] if ":" in method else "LD_SLSQP"
         V.choice("multistart method", ms_alg, NLOPT_GRADIENT)
         uses_grad = True
+    elif m == "converge":
+        cv = _cv_options(cv_options)
+        if ":" in method:
+            cv["local"] = V.choice("converge method", method.split(":", 1)[1], NLOPT_GRADIENT)
     elif ":" in method:
         raise ValueError(f"method {m!r} takes no ':' options, got {method!r}")
     if ms_options is not None and not isinstance(ms_options, dict):
@@ -306,6 +653,7 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str =
     if threads is not None:
         threads = V.integer("threads", threads, lo=1, hi=256)
     # the derivative-free tolerances, and those of the gradient-based methods and stages
+    rtol_given = rtol is not None
     if rtol is None:
         free_rtol, grad_rtol = DEFAULT_RTOL, GRADIENT_RTOL
     else:
@@ -316,6 +664,9 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str =
         free_atol = grad_atol = check_tolerances(RTOL_MAX, atol)[1]
     only_grad = m in NLOPT_GRADIENT or m == "multistart"
     rtol, atol = (grad_rtol, grad_atol) if only_grad else (free_rtol, free_atol)
+    if max_ratio is not None:
+        max_ratio = V.real("max_ratio", max_ratio, lo=1.0)
+    certify = V.boolean("certify", certify)
     V.choice("mode", mode, ("chainline", "paper"))
     cycles = V.integer("cycles", cycles, lo=1, hi=1000)
     if progress is not None:
@@ -330,10 +681,19 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str =
         raise TypeError(f"resume must be True or False, got {resume!r}")
     if resume and checkpoint is None:
         raise ValueError("resume=True needs checkpoint=<path of the checkpoint file>")
+    if m == "converge" and rtol_given:
+        cv["rtol"] = grad_rtol  # a given rtol holds for every stage
     if checkpoint is not None and uses_grad:
         raise ValueError(f"method {method!r} uses gradients, whose runs do not checkpoint: "
                          "pass checkpoint=None")
     space = DesignSpace(ring=ring)
+    if max_ratio is not None and not space.free_ring:
+        raise ValueError(f"max_ratio limits an optimized ring: pass ring='free' or 'ellipse', "
+                         f"not {ring!r}")
+    if max_ratio is not None and (method.endswith("LD_LBFGS") or (
+            m == "converge" and cv["local"] == "LD_LBFGS")):
+        raise ValueError("max_ratio needs a gradient method that takes constraints (LD_SLSQP "
+                         "or LD_MMA), not LD_LBFGS")
     x0 = space.circle_start() if x0 is None else space.check(x0, "x0")
     if sa_options and sa_options.get("vm") is not None and \
             np.shape(sa_options["vm"]) not in ((space.n,), ()):
@@ -341,12 +701,19 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str =
                          f"{np.shape(sa_options['vm'])}")
     threads = threads or os.cpu_count() or 1
     obj = Objective(rider, cadence_rpm, space, rtol=rtol, atol=atol, threads=threads, mode=mode,
-                    cycles=cycles)
+                    cycles=cycles, max_ratio=max_ratio)
+    if x0 is not None and not obj.feasible(x0):
+        raise ValueError(f"x0's ring has ratio {space.ring_ratio(x0):.4g}, beyond max_ratio = "
+                         f"{max_ratio:g}")
     ckpt = None
     try:
         if checkpoint is not None:
             settings = ck.optimize_settings(rider, cadence_rpm, ring, method, seed, max_evals, x0,
                                             chains, rtol, atol, mode, sa_options, cycles)
+            if m == "converge":
+                settings["cv_options"] = dict(cv)
+            if max_ratio is not None:
+                settings["max_ratio"] = max_ratio
             ckpt = ck.RunCheckpoint(checkpoint, settings, checkpoint_every, bool(resume), obj)
             done = ckpt.entry.get("done")
             if done is not None:
@@ -356,7 +723,11 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str =
                                int(done["nfev"]), int(done["nfail"]), done["message"],
                                bool(done["success"]), done["history"], method, seed, cadence_rpm,
                                float(ckpt.entry.get("wall_time", 0.0)),
-                               done.get("verified_power"))
+                               done.get("verified_power"),
+                               certificate=(Certificate.from_dict(done["certificate"])
+                                            if done.get("certificate") else None),
+                               starts=tuple(StartEnd.from_dict(e)
+                                            for e in done.get("starts", ())))
         if progress is None:
             progress = sys.stderr.isatty() or "ipykernel" in sys.modules
         bar = _Progress(max_evals, f"{method} {cadence_rpm:g} rpm", progress)
@@ -366,7 +737,17 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str =
             hist = []
             success, msg = False, ""
             after = ckpt.after_eval if ckpt is not None else None
-            if m == "sa":
+            ends = ()
+            if m == "converge":
+                ends, msg = _converge(obj, space, x0, max_evals, seed, chains, sa_options, bar,
+                                      cv, (free_rtol, free_atol), hist, ckpt)
+                interrupted = obj.interrupt
+                good = [e for e in ends if math.isfinite(e.mean_crank_power)]
+                success = bool(good) and good[0].certificate.converged
+                if good:
+                    obj.best = (good[0].mean_crank_power, good[0].x)
+                obj.rtol = obj.atol = cv["rtol"]
+            elif m == "sa":
                 res = _run_sa(obj, space, x0, max_evals, seed, chains, sa_options, bar, ckpt)
                 msg, success = res.message, res.converged
                 hist = res.history
@@ -432,7 +813,8 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str =
                                                              else f" ({msg})"))
             raise OptimizationError(f"every one of the {obj.nfev} evaluations failed (each "
                                     "simulation of a design failed; see chainopt.simulate for why)")
-        verified = verify_power(obj, xbest)
+        verified = ends[0].mean_crank_power if ends else verify_power(obj, xbest)
+        cert = _final_certificate(obj, xbest, ends, certify, cv if m == "converge" else None)
         if ckpt is not None:
             wall = ckpt.wall0 + time.perf_counter() - ckpt.t0
             if not interrupted:
@@ -441,7 +823,9 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str =
                                        "nfail": obj.nfail, "message": msg,
                                        "success": bool(success), "history": h,
                                        "verified_power": verified,
-                                       "ninaccurate": obj.ninaccurate}}
+                                       "ninaccurate": obj.ninaccurate,
+                                       "certificate": cert.as_dict(),
+                                       "starts": [e.as_dict() for e in ends]}}
                 ckpt.write()
                 wall = ckpt.entry["wall_time"]
         grad_cost = math.nan
@@ -449,14 +833,46 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str =
             grad_cost = float(np.median(obj.grad_times)) / obj.sim_time(xbest)
         return _result(obj, space, xbest, fbest, obj.nfev, obj.nfail, msg, success, hist, method,
                        seed, cadence_rpm, wall, verified, ngrad=obj.ngrad, grad_cost=grad_cost,
-                       trace=np.array(obj.trace, float).reshape(-1, 4))
+                       trace=np.array(obj.trace, float).reshape(-1, 4), certificate=cert,
+                       starts=tuple(ends))
 
     finally:
         if ckpt is not None:
             ckpt.close()  # the checkpoint file's lock
 
+def _final_certificate(obj, xbest, ends, certify, cv) -> Certificate:
+    """The result's certificate: method "converge": the best start's, with how many starts
+    agree; other methods: from a gradient at the best point when the run computed one there
+    (or, with ``certify``, one computed now at the gradient tolerance, not counted in nfev),
+    else without a projected gradient."""
+    if ends:
+        best = ends[0].mean_crank_power
+        agree = sum(1 for e in ends if math.isfinite(e.mean_crank_power)
+                    and e.mean_crank_power >= best - AGREE_TOL * abs(best))
+        c = ends[0].certificate
+        return Certificate(c.projected_gradient, c.active_bounds, c.last_gain, c.rounds,
+                           c.converged, c.rtol, agree, cv["starts"] if cv else len(ends))
+    lg = obj.last_grad
+    if lg is not None and np.array_equal(lg[0], xbest):
+        c = _certify(obj, xbest, lg[1], lg[2])
+    elif certify:
+        save = (obj.rtol, obj.atol, obj.limit, obj.nfev, obj.nfail, obj.ngrad, obj.best)
+        obj.rtol, obj.atol, obj.limit = min(obj.rtol, GRADIENT_RTOL), min(obj.atol,
+                                                                          GRADIENT_RTOL), None
+        try:
+            v, g = obj.value_and_grad(xbest)
+            c = _certify(obj, xbest, v, g if v != FAILED else None)
+        finally:
+            (obj.rtol, obj.atol, obj.limit, obj.nfev, obj.nfail, obj.ngrad, obj.best) = save
+    else:
+        c = Certificate(rtol=obj.rtol)
+    return Certificate(c.projected_gradient, c.active_bounds, c.last_gain, c.rounds,
+                       c.converged, c.rtol, 1, 1)
+
+
 def _result(obj, space, xbest, fbest, nfev, nfail, msg, success, hist, method, seed, cadence_rpm,
-            wall, verified=None, ngrad=0, grad_cost=math.nan, trace=None) -> OptResult:
+            wall, verified=None, ngrad=0, grad_cost=math.nan, trace=None, certificate=None,
+            starts=()) -> OptResult:
     exc, best_ring = space.decode(np.clip(xbest, space.lower, space.upper))
     h = np.array(hist if len(hist) else [(nfev, fbest)], float).reshape(-1, 2)
     if verified is None:
@@ -476,4 +892,6 @@ def _result(obj, space, xbest, fbest, nfev, nfail, msg, success, hist, method, s
                      history=h, method=method, seed=seed, cadence_rpm=cadence_rpm,
                      wall_time=wall, space=space, objective_power=fbest,
                      interrupted=_INTERRUPTED in msg, ngrad=ngrad, grad_cost=grad_cost,
-                     trace=trace, ninaccurate=obj.ninaccurate)
+                     trace=trace, ninaccurate=obj.ninaccurate,
+                     certificate=certificate if certificate is not None else Certificate(),
+                     starts=tuple(starts), max_ratio=obj.max_ratio)

@@ -42,10 +42,12 @@ def write_report(rider: Rider, st: RingStudy, out: str) -> None:
 
     os.makedirs(out, exist_ok=True)
     atomic_write_text(os.path.join(out, "result.json"), json.dumps(st.as_dict(), indent=1))
-    ring = st.free.ring.with_(name=f"optimum {st.cadence_rpm:g} rpm")
+    rings = [st.free.ring.with_(name=f"optimum {st.cadence_rpm:g} rpm")]
+    if st.ellipse is not None:
+        rings.append(st.ellipse.ring.with_(name=f"ellipse optimum {st.cadence_rpm:g} rpm"))
     fig, axs = plt.subplots(1, 2, figsize=(11.5, 5))
-    plot_ring([ring], axs[0], reference=Chainring.circular())
-    plot_crank_speed([Chainring.circular(), ring], st.cadence_rpm, axs[1],
+    plot_ring(rings, axs[0], reference=Chainring.circular())
+    plot_crank_speed([Chainring.circular(), *rings], st.cadence_rpm, axs[1],
                      regions=(330, 30, 150, 210))
     fig.tight_layout()
     fig.savefig(os.path.join(out, "optimal_ring.png"), dpi=110)
@@ -66,8 +68,18 @@ def write_report(rider: Rider, st: RingStudy, out: str) -> None:
              f"{st.circular.nfev} + {st.free.nfev} |"]
     if p:
         lines.append(f"| Rankin & Neptune 2008 | {p[0]} | {p[1]} | {p[2]} | {p[3]} | {p[4]} | - |")
+    if st.ellipse is not None:
+        e = st.ellipse
+        lines.append(f"| chainopt, ellipse | {st.circular.mean_crank_power:.1f} | "
+                     f"{e.mean_crank_power:.1f} | {st.ellipse_gain_percent:.2f} | "
+                     f"{e.ring.ratio:.3f} | {_ori(e.ring)} | {st.circular.nfev} + {e.nfev} |")
     lines += ["", f"Method {st.free.method}, seed {st.free.seed}; wall time "
-              f"{st.circular.wall_time + st.free.wall_time:.0f} s.", ""]
+              f"{sum(o.wall_time for o in _arms(st)):.0f} s.", "", "## Certificates", ""]
+    for label, r in (("circular", st.circular), ("free ring", st.free),
+                     ("ellipse", st.ellipse)):
+        if r is not None:
+            lines += _certificate_lines(label, r)
+    lines.append("")
     note = convergence_note(st)
     if note:
         lines += [note, ""]
@@ -76,11 +88,13 @@ def write_report(rider: Rider, st: RingStudy, out: str) -> None:
 
 def reproduce(rider: Rider | None = None, cadences=(60.0, 90.0, 120.0), *,
               method: str = REPRODUCE_METHOD, max_evals: int = REPRODUCE_BUDGET, seed: int = 0,
-              seeds: int = 3, sensitivity=(0.5, 1.5), out: str = "chainopt_output/reproduce",
-              quick: bool = False, resume: bool = False, progress: bool | None = None,
-              **kw) -> dict:
+              seeds: int | None = None, sensitivity=(0.5, 1.5),
+              out: str = "chainopt_output/reproduce", quick: bool = False, resume: bool = False,
+              progress: bool | None = None, ellipse: bool = True, **kw) -> dict:
     """Rankin & Neptune's study (their secs. 2-3): at each cadence the circular optimum and the
-    free-ring optimum (:func:`optimal_ring`) from ``seeds`` seeds (``seed``, ``seed + 100``, ...),
+    free-ring optimum (:func:`optimal_ring`; with ``ellipse`` also the ellipse's) from ``seeds``
+    seeds (``seed``, ``seed + 100``, ...; default 1 for method "converge", whose optimizations
+    run several starts each, else 3),
     the time-constant sensitivity at 90 rpm (activation and deactivation time constants scaled
     by each factor of ``sensitivity``), the knee loads, and the report in ``out``:
     ``results.json``, ``table1.csv``, ``summary.md`` and the paper's Figs. 3-7.  Table 1 takes,
@@ -98,14 +112,17 @@ def reproduce(rider: Rider | None = None, cadences=(60.0, 90.0, 120.0), *,
     method = _method_arg("method", method)
     max_evals = V.integer("max_evals", max_evals, lo=1)
     seed = V.integer("seed", seed)
+    if seeds is None:
+        seeds = 1 if method.split(":")[0] == "converge" else 3
     seeds = V.integer("seeds", seeds, lo=1)
+    ellipse = V.boolean("ellipse", ellipse)
     sensitivity = _factors_arg("sensitivity", sensitivity, empty=True)
     if not isinstance(out, (str, os.PathLike)):
         raise TypeError(f"out must be a folder name (str), got {out!r} ({type(out).__name__})")
     out = os.fspath(out)
     ckdir = os.path.join(out, "checkpoints")
     t0 = time.perf_counter()
-    common = dict(method=method, max_evals=max_evals, progress=progress, **kw)
+    common = dict(method=method, max_evals=max_evals, progress=progress, ellipse=ellipse, **kw)
     # seed by seed (every cadence, then the sensitivity after the first seed), so that a study
     # stopped early already holds a complete one-seed study to resume from
     runs = {cad: [] for cad in cadences}
@@ -124,7 +141,9 @@ def reproduce(rider: Rider | None = None, cadences=(60.0, 90.0, 120.0), *,
     for cad, rs in runs.items():
         bc = max(rs, key=lambda r: r.circular.mean_crank_power)
         bf = max(rs, key=lambda r: r.free.mean_crank_power)
-        studies[cad] = RingStudy(cad, bc.circular, bf.free, bf.circular_first)
+        be = max(rs, key=lambda r: -math.inf if r.ellipse is None
+                 else r.ellipse.mean_crank_power)
+        studies[cad] = RingStudy(cad, bc.circular, bf.free, bf.circular_first, be.ellipse)
     sens = []
     if sensitivity:
         cad = 90.0
@@ -142,7 +161,7 @@ def reproduce(rider: Rider | None = None, cadences=(60.0, 90.0, 120.0), *,
                          "circular_W": st.circular.mean_crank_power,
                          "optimal_W": st.free.mean_crank_power, "gain_percent": st.gain_percent,
                          "ratio": ring.ratio, "orientation_deg": _orientation(ring),
-                         "nfev": st.circular.nfev + st.free.nfev + st.circular_first.nfev})
+                         "nfev": sum(o.nfev for o in _arms(st))})
     os.makedirs(out, exist_ok=True)
     sims = {cad: {k: simulate(rider, getattr(st, k).ring, getattr(st, k).excitation,
                               cadence_rpm=cad, samples_per_cycle=360)
@@ -153,12 +172,13 @@ def reproduce(rider: Rider | None = None, cadences=(60.0, 90.0, 120.0), *,
                "optimizations_wall_time_s": sum(
                    o.wall_time for st in [*(r for rs in runs.values() for r in rs),
                                           *sens_runs.values()]
-                   for o in (st.circular_first, st.circular, st.free)),
+                   for o in _arms(st)),
                "cadences": {str(c): st.as_dict() for c, st in studies.items()},
                "sensitivity_90rpm": sens}
     for cad, rs in runs.items():
         results["cadences"][str(cad)]["seeds"] = {
-            "runs": [{"seed": r.circular_first.seed, "circular_W": r.circular.mean_crank_power,
+            "runs": [{"seed": r.circular.seed if r.circular_first is None
+                      else r.circular_first.seed, "circular_W": r.circular.mean_crank_power,
                       "optimal_W": r.free.mean_crank_power, "gain_percent": r.gain_percent,
                       "ratio": r.free.ring.ratio, "orientation_deg": _orientation(r.free.ring),
                       "optimizations": [{"arm": arm, "nfev": o.nfev, "nfail": o.nfail,
@@ -166,7 +186,9 @@ def reproduce(rider: Rider | None = None, cadences=(60.0, 90.0, 120.0), *,
                                          "mean_crank_power_W": o.mean_crank_power}
                                         for arm, o in (("circular first", r.circular_first),
                                                        ("circular", r.circular),
-                                                       ("free", r.free))]}
+                                                       ("free", r.free),
+                                                       ("ellipse", r.ellipse))
+                                        if o is not None]}
                      for r in rs],
             "ratio": _spread([r.free.ring.ratio for r in rs]),
             "orientation_deg": _spread([_orientation(r.free.ring) for r in rs]),
@@ -192,6 +214,36 @@ def reproduce(rider: Rider | None = None, cadences=(60.0, 90.0, 120.0), *,
     _write_table1(studies, out, results)
     _reproduce_figures(rider, studies, sims, out)
     return results
+
+
+def _arms(st: RingStudy) -> list:
+    """The optimizations of a ring study that ran (first circular, circular, free, ellipse)."""
+    return [o for o in (st.circular_first, st.circular, st.free, st.ellipse) if o is not None]
+
+
+def _ori(ring) -> str:
+    return "-" if ring.is_circular else f"{ring.orientation_deg:.1f}"
+
+
+def _certificate_lines(label: str, r) -> list:
+    """summary.md lines: an optimization's certificate, its bound notes and every start's end
+    point (power, ring ratio and orientation, projected gradient, message)."""
+    c = r.certificate
+    lines = [f"- **{label}** ({r.method}{'' if r.max_ratio is None else f', max_ratio {r.max_ratio:g}'}): "
+             f"{c.summary()}"]
+    lines += [f"  - on a bound: {n}" for n in r.bound_notes()]
+    if r.starts:
+        lines += ["", "  | start (seed) | W | ratio | orientation deg | projected gradient | "
+                  "last gain | evaluations | end |", "  | --- | --- | --- | --- | --- | --- | --- "
+                  "| --- |"]
+        for e in r.starts:
+            ring = r.space.decode_ring(np.clip(e.x, r.space.lower, r.space.upper))
+            ec = e.certificate
+            lines.append(f"  | {e.seed} | {e.mean_crank_power:.2f} | {ring.ratio:.3f} | "
+                         f"{_ori(ring)} | {ec.projected_gradient:.1e} | {ec.last_gain:.1e} | "
+                         f"{e.nfev} | {e.message} |")
+        lines.append("")
+    return lines
 
 
 def _f(v, fmt=".1f") -> str:
@@ -224,9 +276,23 @@ def _write_table1(studies, out, results=None):
         md.append(f"| {cad:g} | {st.circular.mean_crank_power:.1f} | "
                   f"{st.free.mean_crank_power:.1f} | {st.gain_percent:.2f} | {f.ratio:.3f} | "
                   f"{ori:.1f} | {p[0]} / {p[1]}, {p[2]}, {p[3]}, {p[4]} |")
+        if st.ellipse is not None:
+            e = st.ellipse.ring
+            md.append(f"| {cad:g}, ellipse | {st.circular.mean_crank_power:.1f} | "
+                      f"{st.ellipse.mean_crank_power:.1f} | {st.ellipse_gain_percent:.2f} | "
+                      f"{e.ratio:.3f} | {_ori(e)} | |")
     notes = [n for n in map(convergence_note, studies.values()) if n]
     if notes:
         md += [""] + [f"**Not converged.** {n}" for n in notes]
+    md += ["", "## Certificates and starts", "",
+           "Projected gradient: the power's gradient in the unit box relative to the power, with "
+           "components held by a bound zeroed (a step of 1 % of every range along it gains about "
+           "0.01 x this); starts agree within 0.1 % of the best power.", ""]
+    for cad, st in studies.items():
+        for label, r in (("circular", st.circular), ("free ring", st.free),
+                         ("ellipse", st.ellipse)):
+            if r is not None:
+                md += _certificate_lines(f"{cad:g} rpm, {label}", r)
     if results:
         md += ["", "## Seeds (robustness)", "",
                "| rpm | seed | circular W | optimal W | % increase | ratio | orientation deg |",

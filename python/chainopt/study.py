@@ -29,7 +29,7 @@ from .errors import CheckpointError
 from .excitation import Excitation
 from .chainring import Chainring
 from .design import DesignSpace
-from .optimize import OptResult, optimize
+from .optimize import DEFAULT_METHOD, Certificate, OptResult, StartEnd, optimize
 from .rider import Rider
 from .simulate import simulate
 
@@ -38,6 +38,11 @@ from .simulate import simulate
 #: 4.4 % below the circular arm (the ring's few per cent drown in the excitation's progress); at
 #: 1000 it gained 2.8 % (seed 1: -0.1 %), in 2 min on 2 cores
 QUICK_BUDGET = 1000
+#: evaluations per optimization of ``chainopt demo`` and its method "converge" options: three
+#: starts of 20 evaluations (half annealing, half gradient steps at rtol 1e-6), so that the demo
+#: stays within a few minutes on 2 cores; its certificate says how far from converged it is
+DEMO_BUDGET = 60
+DEMO_CV_OPTIONS = {"starts": 3, "rtol": 1e-6, "round_evals": 10}
 #: Rankin & Neptune (2008) Table 1: cadence -> (circular W, optimal W, % gain, ratio, orientation)
 PAPER_TABLE1 = {60: (834.6, 858.4, 2.9, 1.35, 84.9), 90: (997.4, 1027.4, 3.0, 1.29, 91.8),
                 120: (1022.8, 1052.8, 2.9, 1.24, 91.9)}
@@ -45,12 +50,20 @@ PAPER_TABLE1 = {60: (834.6, 858.4, 2.9, 1.35, 84.9), 90: (997.4, 1027.4, 3.0, 1.
 
 @dataclass(frozen=True)
 class RingStudy:
-    """Circular and free-ring optima at one cadence."""
+    """Circular and free-ring optima at one cadence (and the ellipse's, when it was run)."""
 
     cadence_rpm: float
     circular: OptResult
     free: OptResult
     circular_first: OptResult | None = None
+    ellipse: OptResult | None = None
+
+    @property
+    def ellipse_gain_percent(self) -> float | None:
+        """Ellipse optimum over circular optimum, percent (None without an ellipse arm)."""
+        if self.ellipse is None:
+            return None
+        return 100.0 * (self.ellipse.mean_crank_power / self.circular.mean_crank_power - 1.0)
 
     @property
     def gain_percent(self) -> float:
@@ -60,41 +73,64 @@ class RingStudy:
     def as_dict(self) -> dict:
         """JSON-ready summary: both arms' power [W], evaluations, wall time [s], ring and design vector."""
         def one(r: OptResult):
-            ring = r.ring
             return {"mean_crank_power_W": r.mean_crank_power,
                     "objective_power_W": r.objective_power, "nfev": r.nfev, "nfail": r.nfail,
                     "wall_time_s": r.wall_time, "method": r.method, "seed": r.seed,
                     "message": r.message, "x": [float(v) for v in r.x],
-                    "names": list(r.space.names),
-                    "ring": {"a_m": ring.a, "b_m": ring.b, "n1": ring.n1, "n2": ring.n2,
-                             "phi_deg": math.degrees(ring.phi), "ratio": ring.ratio,
-                             "orientation_deg": (None if ring.is_circular
-                                                 else ring.orientation_deg)}}
+                    "names": list(r.space.names), "ring": ring_dict(r.ring),
+                    "max_ratio": r.max_ratio, "certificate": r.certificate.as_dict(),
+                    "bound_notes": r.bound_notes(),
+                    "starts": [start_dict(r, e) for e in r.starts]}
 
         return {"cadence_rpm": self.cadence_rpm, "circular": one(self.circular),
                 "free": one(self.free), "gain_percent": self.gain_percent,
+                "ellipse": one(self.ellipse) if self.ellipse else None,
+                "ellipse_gain_percent": self.ellipse_gain_percent,
                 "circular_first": one(self.circular_first) if self.circular_first else None,
                 "paper_table1": PAPER_TABLE1.get(int(round(self.cadence_rpm)))}
 
 
+def ring_dict(ring: Chainring) -> dict:
+    """JSON-ready ring: scale factors [m], exponents, rotation [deg], ratio Dmax / Dmin and
+    orientation of the major axis [deg] (None for a circle)."""
+    return {"a_m": ring.a, "b_m": ring.b, "n1": ring.n1, "n2": ring.n2,
+            "phi_deg": math.degrees(ring.phi), "ratio": ring.ratio,
+            "orientation_deg": None if ring.is_circular else ring.orientation_deg}
+
+
+def start_dict(r: OptResult, e: StartEnd) -> dict:
+    """JSON-ready end point of one start of ``r``: power [W], ring (ratio, orientation),
+    certificate, seed, evaluations, message."""
+    return {"mean_crank_power_W": e.mean_crank_power, "seed": e.seed, "nfev": e.nfev,
+            "ring": ring_dict(r.space.decode_ring(np.clip(e.x, r.space.lower, r.space.upper))),
+            "certificate": e.certificate.as_dict(), "message": e.message}
+
+
 def _opt_to_json(r: OptResult) -> dict:
-    return {"x": [float(v) for v in r.x], "ring_mode": "free" if r.space.free_ring else "circular",
+    mode = r.space.ring if isinstance(r.space.ring, str) else "circular"
+    return {"x": [float(v) for v in r.x], "ring_mode": mode,
             "mean_crank_power": r.mean_crank_power, "nfev": r.nfev, "nfail": r.nfail,
             "message": r.message, "success": r.success, "history": r.history.tolist(),
             "method": r.method, "seed": r.seed, "cadence_rpm": r.cadence_rpm,
-            "wall_time": r.wall_time, "objective_power": r.objective_power}
+            "wall_time": r.wall_time, "objective_power": r.objective_power,
+            "certificate": r.certificate.as_dict(), "starts": [e.as_dict() for e in r.starts],
+            "max_ratio": r.max_ratio}
 
 
 def _opt_from_json(d: dict) -> OptResult:
     space = DesignSpace(d["ring_mode"])
     x = np.asarray(d["x"], float)
     exc, ring = space.decode(x)
+    cert = d.get("certificate")
     return OptResult(ring=ring, excitation=exc, mean_crank_power=float(d["mean_crank_power"]),
                      x=x, nfev=int(d["nfev"]), nfail=int(d["nfail"]), message=d["message"],
                      success=bool(d["success"]), history=np.asarray(d["history"], float),
                      method=d["method"], seed=int(d["seed"]), cadence_rpm=float(d["cadence_rpm"]),
                      wall_time=float(d["wall_time"]), space=space,
-                     objective_power=float(d.get("objective_power", math.nan)))
+                     objective_power=float(d.get("objective_power", math.nan)),
+                     certificate=Certificate.from_dict(cert) if cert else Certificate(),
+                     starts=tuple(StartEnd.from_dict(e) for e in d.get("starts", ())),
+                     max_ratio=None if d.get("max_ratio") is None else float(d["max_ratio"]))
 
 
 def _atomic_json(path: str, obj) -> None:
@@ -131,8 +167,11 @@ def _load_study_checkpoint(path: str, cadence_rpm: float) -> RingStudy:
         raise bad(f"it is of cadence_rpm {cad!r}, not {cadence_rpm!r}")
     arms = {}
     for arm, mode in (("circular", "circular"), ("free", "free"),
-                      ("circular_first", "circular")):
-        a = d[arm]
+                      ("circular_first", "circular"), ("ellipse", "ellipse")):
+        a = d.get(arm)
+        if a is None and arm in ("circular_first", "ellipse"):
+            arms[arm] = None  # method "converge" has no separate first circular optimum
+            continue
         if not isinstance(a, dict):
             raise bad(f"arm {arm!r} holds a JSON {type(a).__name__}, not an object")
         if a.get("ring_mode") != mode:
@@ -143,7 +182,8 @@ def _load_study_checkpoint(path: str, cadence_rpm: float) -> RingStudy:
             raise bad(f"arm {arm!r} has no {exc.args[0]!r}") from None
         except (TypeError, ValueError) as exc:
             raise bad(f"arm {arm!r}: {' '.join(str(exc).split())}") from None
-    return RingStudy(float(cad), arms["circular"], arms["free"], arms["circular_first"])
+    return RingStudy(float(cad), arms["circular"], arms["free"], arms["circular_first"],
+                     arms["ellipse"])
 
 
 def _checkpointed_study(rider, cadence_rpm, ckdir, tag, resume, **kw) -> RingStudy:
@@ -156,7 +196,9 @@ def _checkpointed_study(rider, cadence_rpm, ckdir, tag, resume, **kw) -> RingStu
     os.makedirs(ckdir, exist_ok=True)
     _atomic_json(path, {"cadence_rpm": cadence_rpm, "circular": _opt_to_json(st.circular),
                         "free": _opt_to_json(st.free),
-                        "circular_first": _opt_to_json(st.circular_first)})
+                        "circular_first": (_opt_to_json(st.circular_first)
+                                           if st.circular_first else None),
+                        "ellipse": _opt_to_json(st.ellipse) if st.ellipse else None})
     return st
 
 
@@ -259,36 +301,54 @@ def _check_out_folder(out) -> None:
                               f"not writable")
 
 
-def optimal_ring(rider: Rider | None = None, cadence_rpm: float = 90.0, *, method: str = "sa",
-                 max_evals: int = QUICK_BUDGET, seed: int = 0, out: str | None = None,
-                 progress: bool | None = None, **kw) -> RingStudy:
-    """Circular optimum (``max_evals``), then from it a circular and a free-ring arm
-    (``max_evals`` each); figures and ``result.json`` in ``out`` when given."""
+def optimal_ring(rider: Rider | None = None, cadence_rpm: float = 90.0, *,
+                 method: str = DEFAULT_METHOD, max_evals: int = QUICK_BUDGET, seed: int = 0,
+                 out: str | None = None, progress: bool | None = None, ellipse: bool = False,
+                 max_ratio: float | None = None, **kw) -> RingStudy:
+    """The circular optimum and the free-ring optimum (and with ``ellipse`` the ellipse's) at
+    one cadence, ``max_evals`` evaluations per optimization; figures and ``result.json`` in
+    ``out`` when given.  ``max_ratio`` limits the optimized rings' ratio.
+
+    Method ``"converge"`` (the default): the circular optimum, then each optimized ring from
+    its excitation on the circle (so it starts where the circular arm ended); each optimization
+    carries its certificate.  Other methods (e.g. the paper's ``"sa"``): a first circular
+    optimum, then from it a circular and a free-ring arm with the same further budget each, as
+    the paper's comparison."""
     rider = _rider_arg(rider)
+    ellipse = V.boolean("ellipse", ellipse)
     if out:
         _check_out_folder(out)
+    ring_kw = {} if max_ratio is None else {"max_ratio": max_ratio}
+    converge = isinstance(method, str) and method.split(":")[0] == "converge"
     first = optimize(rider, cadence_rpm, ring="circular", method=method, max_evals=max_evals,
                      seed=seed, progress=progress, **kw)
     _stop_if_interrupted(first)
-    # both arms then get the same further budget from the same point: the circular arm keeps
-    # optimizing the excitation, the free arm also moves the ring (the circle is its start, so
-    # it cannot end below the first circular optimum)
     # the arms continue from an optimum: SA starts with small steps (5 % of each range), so
     # its heat-up temperature reflects local moves instead of a random restart
-    if method == "sa" or method.startswith("pipeline:sa+"):
+    if method == "sa" or method.startswith("pipeline:sa+") or converge:
         kw = dict(kw)
         kw["sa_options"] = {"vm_fraction": 0.05, **(kw.get("sa_options") or {})}
-    circ = optimize(rider, cadence_rpm, ring="circular", method=method, max_evals=max_evals,
-                    seed=seed + 1, x0=first.x, progress=progress, **kw)
-    _stop_if_interrupted(circ)
-    if circ.mean_crank_power < first.mean_crank_power:
-        circ = first
-    space = DesignSpace("free")
-    x0 = space.encode(first.excitation, Chainring.circular())
-    free = optimize(rider, cadence_rpm, ring="free", method=method, max_evals=max_evals,
-                    seed=seed + 1, x0=x0, progress=progress, **kw)
-    _stop_if_interrupted(free)
-    st = RingStudy(cadence_rpm, circ, free, first)
+    if converge:
+        circ, first = first, None
+    else:
+        # both arms then get the same further budget from the same point: the circular arm
+        # keeps optimizing the excitation, the free arm also moves the ring (the circle is its
+        # start, so it cannot end below the first circular optimum)
+        circ = optimize(rider, cadence_rpm, ring="circular", method=method,
+                        max_evals=max_evals, seed=seed + 1, x0=first.x, progress=progress,
+                        **kw)
+        _stop_if_interrupted(circ)
+        if circ.mean_crank_power < first.mean_crank_power:
+            circ = first
+    base = circ if converge else first
+    arms = {}
+    for kind in ("free",) + (("ellipse",) if ellipse else ()):
+        x0 = DesignSpace(kind).encode(base.excitation, Chainring.circular())
+        arms[kind] = optimize(rider, cadence_rpm, ring=kind, method=method,
+                              max_evals=max_evals, seed=seed + 1, x0=x0, progress=progress,
+                              **ring_kw, **kw)
+        _stop_if_interrupted(arms[kind])
+    st = RingStudy(cadence_rpm, circ, arms["free"], first, arms.get("ellipse"))
     if out:
         _report("write_report")(rider, st, out)
     return st
@@ -318,8 +378,9 @@ def region_work(res, regions=REGIONS, leg: int = 0) -> np.ndarray:
     return out
 
 
-#: the study's default optimizer: the paper's simulated annealing, then a local BOBYQA polish
-REPRODUCE_METHOD = "pipeline:sa+LN_BOBYQA"
+#: the study's default optimizer: the package's default (annealing starts, then gradient
+#: convergence with a certificate; "pipeline:sa+LN_BOBYQA" was the committed study's)
+REPRODUCE_METHOD = DEFAULT_METHOD
 #: default evaluations per optimization; with 3 seeds x 3 cadences x 3 optimizations and the
 #: time-constant sensitivity (2 x 3 more) the full study is 99 000 simulations: 98 min on 2
 #: cores of the reference machine, partly shared with other jobs (docs/reproduce/README.md)
@@ -339,7 +400,7 @@ def _orientation(ring) -> float | None:
 
 
 def time_constant_sensitivity(rider: Rider | None = None, cadence_rpm: float = 90.0,
-                              factors=(0.5, 1.0, 1.5), *, method: str = "sa",
+                              factors=(0.5, 1.0, 1.5), *, method: str = DEFAULT_METHOD,
                               max_evals: int = 2000, seed: int = 0, progress=None,
                               **kw) -> list:
     """The paper's sensitivity analysis (Discussion): optimal ring and power with the activation
@@ -362,7 +423,8 @@ def time_constant_sensitivity(rider: Rider | None = None, cadence_rpm: float = 9
 
 
 def robustness(rider: Rider | None = None, cadence_rpm: float = 90.0, seeds=(0, 1, 2), *,
-               method: str = "sa", max_evals: int = 2000, progress=None, **kw) -> dict:
+               method: str = DEFAULT_METHOD, max_evals: int = 2000, progress=None,
+               **kw) -> dict:
     """Several seeds at one cadence: the spread of ratio, orientation and power (the paper
     found "similar chainring shapes regardless of the initial starting parameters")."""
     rider = _rider_arg(rider)
@@ -411,7 +473,7 @@ def knee_loads(res, regions=REGIONS, leg: int = 0) -> dict:
 
 
 def compare_rings(rider, ring_list, cadence_rpm: float, *, budget: int, seed: int = 0,
-                  method: str = "sa", threads=None, progress=None, start=None,
+                  method: str = DEFAULT_METHOD, threads=None, progress=None, start=None,
                   base_budget: int | None = None, ring_method: str | None = None) -> list:
     """Each ring with the excitation optimized for it, ranked by mean crank power.
 

@@ -1,0 +1,272 @@
+"""Method "converge", its certificate, the ellipse variant, the ratio limit and the module split
+(issue 15).  Small budgets and one-cycle simulations keep the file short."""
+
+import ast
+import json
+import math
+import os
+
+import numpy as np
+import pytest
+
+import chainopt
+from chainopt import study
+from chainopt.design import N_EXC, DesignSpace
+from chainopt.objective import Objective, projected_gradient
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+PKG = os.path.join(os.path.dirname(HERE), "python", "chainopt")
+
+
+@pytest.fixture(scope="module")
+def rider():
+    return chainopt.Rider.default()
+
+
+# ------------------------------------------------------------------------------ module split
+def test_old_import_paths_still_work():
+    from chainopt import _nlopt, objective, report
+    from chainopt.optimize import (DEFAULT_RTOL, FAILED, GRADIENT_RTOL, MULTISTART,  # noqa
+                                   NLOPT_GLOBAL, NLOPT_GRADIENT, NLOPT_LOCAL, Objective as O2,
+                                   OptResult, _nlopt_grad_run, _nlopt_run, gradient, optimize,
+                                   sa_schedule, verify_power)
+    assert O2 is objective.Objective and gradient is objective.gradient
+    assert verify_power is objective.verify_power and _nlopt_run is _nlopt._nlopt_run
+    assert _nlopt_grad_run is _nlopt._nlopt_grad_run
+    from chainopt.study import REPRODUCE_BUDGET, optimal_ring, reproduce, write_report  # noqa
+    assert reproduce is report.reproduce and write_report is report.write_report
+    assert chainopt.optimize is optimize and chainopt.gradient is gradient
+
+
+def _imports(path):
+    tree = ast.parse(open(path, encoding="utf-8").read())
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            mod = node.module or ""
+            out.update(f"{mod}.{a.name}" if mod else a.name for a in node.names)
+            out.add(mod)
+    return out
+
+
+def test_study_never_imports_report():
+    names = _imports(os.path.join(PKG, "study.py"))
+    assert not any("report" in n for n in names), names
+    src = open(os.path.join(PKG, "study.py"), encoding="utf-8").read()
+    assert "importlib" not in src and "__import__" not in src
+    # computing modules do not import the report either
+    for mod in ("optimize.py", "objective.py", "_nlopt.py", "design.py"):
+        assert not any("report" in n for n in _imports(os.path.join(PKG, mod))), mod
+
+
+# ------------------------------------------------------------------------------ certificate
+def test_projected_gradient_zeroes_components_held_by_bounds():
+    space = DesignSpace("ellipse")
+    w = space.upper - space.lower
+    x = 0.5 * (space.lower + space.upper)
+    g = np.zeros(space.n)
+    x[0], g[0] = space.lower[0], -3.0          # at the lower bound, pointing out: zeroed
+    x[1], g[1] = space.upper[1], +2.0          # at the upper bound, pointing out: zeroed
+    x[2], g[2] = space.lower[2], +1.5          # at the lower bound, pointing in: kept
+    g[5] = 0.7                                 # interior: kept
+    i_phi = space.names.index("ring.phi_deg")
+    x[i_phi], g[i_phi] = space.upper[i_phi], 0.01  # at phi's upper bound, out: zeroed
+    pg, active = projected_gradient(space, x, g, 200.0)
+    expect = np.linalg.norm([1.5 * w[2], 0.7 * w[5]]) / 200.0
+    assert pg == pytest.approx(expect, rel=1e-12)
+    assert active == (f"{space.names[0]} lower", f"{space.names[1]} upper",
+                      "ring.phi_deg upper")
+    # nothing at a bound: the plain scaled norm
+    pg2, act2 = projected_gradient(space, 0.5 * (space.lower + space.upper), g, -200.0)
+    assert act2 == () and pg2 == pytest.approx(np.linalg.norm(g * w) / 200.0, rel=1e-12)
+
+
+def _fd_case(rider):
+    """A one-cycle circular-ring case with SAR.A and PSOAS.A put on bounds: (space, x, power,
+    CVODES gradient at rtol 1e-9, objective at rtol 1e-10 for differences)."""
+    space = DesignSpace("circular")
+    x = space.circle_start()
+    x[0] = space.lower[0]        # SAR.A = 0
+    x[4] = space.upper[4]        # PSOAS.A = 1
+    p, g = chainopt.gradient(rider, 90.0, x, rtol=1e-9, cycles=1, ring="circular")
+    obj = Objective(rider, 90.0, space, rtol=1e-10, atol=1e-10, cycles=1, threads=2)
+    return space, x, p, g, obj
+
+
+def _fd(space, x, obj, idx, h=1e-4):
+    """Central differences (one-sided at a bound) of the power, step h of each range."""
+    w = space.upper - space.lower
+    pts, steps = [], []
+    for i in idx:
+        xp, xm = x.copy(), x.copy()
+        xp[i] = min(space.upper[i], x[i] + h * w[i])
+        xm[i] = max(space.lower[i], x[i] - h * w[i])
+        pts += [xp, xm]
+        steps.append(xp[i] - xm[i])
+    v = obj.batch(np.array(pts))
+    return (v[0::2] - v[1::2]) / np.array(steps)
+
+
+def test_certificate_bounds_against_finite_differences(rider):
+    """The components the certificate zeroes are those whose finite-difference derivative
+    also points out of the box; interior components agree with central differences."""
+    space, x, p, g, obj = _fd_case(rider)
+    pg, active = projected_gradient(space, x, g, p)
+    held = [space.names.index(a.split()[0]) for a in active]
+    assert {0, 4} <= set(held)
+    w = space.upper - space.lower
+    interior = [i for i in (1, 2, 6, 9, 13) if i not in held]
+    gfd = _fd(space, x, obj, held + interior)
+    for k, i in enumerate(held):  # one-sided differences: the sign decides
+        assert np.sign(gfd[k]) == np.sign(g[i]) and \
+            ((x[i] == space.lower[i] and g[i] < 0) or (x[i] == space.upper[i] and g[i] > 0))
+    err = np.max(np.abs(gfd[len(held):] - g[interior]) * w[interior]) / np.linalg.norm(g * w)
+    # measured: 2.1e-6 of the gradient's norm (rtol 1e-9 sensitivities, rtol 1e-10
+    # differences, step 1e-4 of each range); tolerance 10 x larger and rounded up
+    assert err <= 3e-5
+
+
+@pytest.mark.slow
+def test_certificate_against_finite_differences(rider):
+    """The certificate's projected gradient from the CVODES gradient against the one from
+    central differences of every component (about a minute)."""
+    space, x, p, g, obj = _fd_case(rider)
+    gfd = _fd(space, x, obj, range(space.n))
+    pg, act = projected_gradient(space, x, g, p)
+    pg_fd, act_fd = projected_gradient(space, x, gfd, p)
+    assert act == act_fd
+    # measured: |pg - pg_fd| / pg = 2.5e-6; tolerance 10 x larger and rounded up
+    assert abs(pg - pg_fd) <= 3e-5 * pg
+
+
+# ------------------------------------------------------------------------------ ellipse
+def test_ellipse_design_space_and_gradient(rider):
+    el, free = DesignSpace("ellipse"), DesignSpace("free")
+    assert el.n == N_EXC + 3 and el.names[N_EXC:] == ("ring.a", "ring.b", "ring.phi_deg")
+    x = el.circle_start()
+    x[N_EXC:] = [1.2, 0.9, 30.0]
+    exc, ring = el.decode(x)
+    assert ring.n1 == 1.0 and ring.n2 == 1.0
+    assert ring.ratio == pytest.approx(1.2 / 0.9, rel=1e-9)
+    xf = np.r_[x[:N_EXC], 1.2, 0.9, 1.0, 1.0, 30.0]
+    pe, ge = chainopt.gradient(rider, 90, x, ring="ellipse", rtol=1e-6, cycles=1)
+    pf, gf = chainopt.gradient(rider, 90, xf, ring="free", rtol=1e-6, cycles=1)
+    assert ge.shape == (N_EXC + 3,) and pe == pf
+    np.testing.assert_array_equal(ge, np.r_[gf[:N_EXC], gf[N_EXC], gf[N_EXC + 1],
+                                            gf[N_EXC + 4]])
+
+
+def test_converge_on_the_ellipse_lists_every_start(rider, tmp_path):
+    cv = {"starts": 3, "round_evals": 3, "rtol": 1e-5}
+    kw = dict(ring="ellipse", method="converge", max_evals=27, cycles=1, threads=2,
+              progress=False, cv_options=cv)
+    r = chainopt.optimize(rider, 90, checkpoint=str(tmp_path / "c.ckpt"), **kw)
+    assert len(r.x) == N_EXC + 3 and r.ring.n1 == 1.0 and r.ring.n2 == 1.0
+    assert r.nfev <= 27 and len(r.starts) == 3
+    assert len({e.seed for e in r.starts}) == 3
+    assert r.mean_crank_power == max(e.mean_crank_power for e in r.starts)
+    np.testing.assert_array_equal(r.x, r.starts[0].x)
+    c = r.certificate
+    assert c.starts == 3 and 1 <= c.starts_agreeing <= 3
+    assert math.isfinite(c.projected_gradient) and c.rtol == 1e-5
+    assert math.isfinite(r.ratio) and (math.isfinite(r.orientation_deg) or r.ring.is_circular)
+    # the finished run is kept in its checkpoint with the certificate and the starts
+    again = chainopt.optimize(rider, 90, checkpoint=str(tmp_path / "c.ckpt"), resume=True, **kw)
+    assert again.certificate == r.certificate
+    assert [e.mean_crank_power for e in again.starts] == [e.mean_crank_power for e in r.starts]
+    # ... and in the study's JSON
+    back = study._opt_from_json(json.loads(json.dumps(study._opt_to_json(r))))
+    assert back.certificate == r.certificate and len(back.starts) == 3
+    assert back.space.ring == "ellipse"
+
+
+def test_converge_resumes_after_its_finished_starts(rider, tmp_path):
+    """A run killed after two of its three starts continues with the third and ends where an
+    uninterrupted run ends."""
+    cv = {"starts": 3, "round_evals": 2, "rtol": 1e-5, "global": "perturb"}
+    kw = dict(ring="circular", method="converge", max_evals=12, cycles=1, threads=2,
+              progress=False, cv_options=cv)
+    full = chainopt.optimize(rider, 90, **kw)
+    path = str(tmp_path / "k.ckpt")
+    import sys
+
+    from chainopt import _checkpoint as ck
+
+    O = sys.modules["chainopt.optimize"]
+
+    real = O._converge_local
+    calls = []
+
+    def killed_in_third(obj, *a, **k):
+        calls.append(1)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return real(obj, *a, **k)
+
+    O._converge_local = killed_in_third
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            chainopt.optimize(rider, 90, checkpoint=path, **kw)
+    finally:
+        O._converge_local = real
+    with open(path, encoding="utf-8") as fh:
+        (entry,) = [ck.decode(e["state"]) for e in json.load(fh)["entries"].values()]
+    assert len(entry["converge"]["starts"]) == 2
+    resumed = chainopt.optimize(rider, 90, checkpoint=path, resume=True, **kw)
+    assert resumed.mean_crank_power == full.mean_crank_power and resumed.nfev == full.nfev
+    np.testing.assert_array_equal(resumed.x, full.x)
+
+
+# ------------------------------------------------------------------------------ ratio limit
+def test_annealing_rejects_rings_beyond_max_ratio(rider):
+    space = DesignSpace("free")
+    obj = Objective(rider, 90, space, cycles=1, max_ratio=1.2)
+    x = space.circle_start()
+    bad = x.copy()
+    bad[N_EXC:N_EXC + 2] = [1.5, 1.0]          # ratio 1.5
+    p = obj.batch(np.array([x, bad]))
+    assert np.isfinite(p[0]) and np.isnan(p[1]) and obj.nfail == 1
+    r = chainopt.optimize(rider, 90, ring="free", method="sa", max_ratio=1.2, max_evals=40,
+                          cycles=1, threads=2, progress=False)
+    assert r.ring.ratio <= 1.2 * (1 + 1e-6) and r.max_ratio == 1.2
+
+
+def test_gradient_stage_meets_max_ratio(rider):
+    """SLSQP with the ratio as an inequality constraint, from an ellipse of ratio 1.049 whose
+    power rises with the ratio (from 1.04 the same run without a limit within reach ends at
+    1.048): the result is within the limit (NLopt's constraint tolerance 1e-9 and the
+    feasibility slack RATIO_TOL = 1e-6, relative) and has moved towards it."""
+    space = DesignSpace("ellipse")
+    x0 = space.circle_start()
+    x0[N_EXC:] = [1.049, 1.0, 90.0]
+    p, g = chainopt.gradient(rider, 90, x0, ring="ellipse", rtol=1e-5, cycles=1)
+    r = chainopt.optimize(rider, 90, ring="ellipse", method="LD_SLSQP", max_ratio=1.05,
+                          x0=x0, max_evals=8, rtol=1e-5, cycles=1, threads=2, progress=False)
+    assert 1.049 < r.ring.ratio <= 1.05 * (1 + 1e-6)
+    assert r.objective_power >= p - 1e-9 * abs(p)
+
+
+def test_max_ratio_arguments(rider):
+    with pytest.raises(ValueError, match="max_ratio must be >= 1"):
+        chainopt.optimize(rider, 90, max_ratio=0.5, max_evals=1)
+    with pytest.raises(ValueError, match="max_ratio limits an optimized ring"):
+        chainopt.optimize(rider, 90, ring="circular", max_ratio=1.3, max_evals=1)
+    with pytest.raises(ValueError, match="unknown cv_options"):
+        chainopt.optimize(rider, 90, cv_options={"bogus": 1}, max_evals=1)
+    x0 = DesignSpace("free").circle_start()
+    x0[N_EXC:N_EXC + 2] = [1.6, 1.0]
+    with pytest.raises(ValueError, match="beyond max_ratio"):
+        chainopt.optimize(rider, 90, x0=x0, max_ratio=1.3, max_evals=1)
+
+
+def test_default_method_is_converge():
+    import inspect
+
+    from chainopt.optimize import CONVERGE, DEFAULT_METHOD, METHODS
+
+    assert DEFAULT_METHOD == "converge" and "sa" in METHODS and "converge" in METHODS
+    assert inspect.signature(chainopt.optimize).parameters["method"].default == "converge"
+    assert inspect.signature(study.optimal_ring).parameters["method"].default == "converge"
+    assert study.REPRODUCE_METHOD == "converge" and CONVERGE["starts"] >= 3
