@@ -17,9 +17,9 @@ import pytest
 import chainopt
 from chainopt.optimize import METHODS, NLOPT_GRADIENT, OptimizationError
 
-DERIVATIVE_FREE = [m for m in METHODS if m not in NLOPT_GRADIENT + ("multistart",)]
+DERIVATIVE_FREE = [m for m in METHODS if m not in NLOPT_GRADIENT + ("multistart", "converge")]
 PIPELINES = ["pipeline:sa+LN_BOBYQA", "pipeline:GN_CRS2_LM+LN_SBPLX", "pipeline:sa+LD_SLSQP"]
-GRADIENT = list(NLOPT_GRADIENT) + ["multistart"]
+GRADIENT = list(NLOPT_GRADIENT) + ["multistart", "converge"]
 
 
 @pytest.fixture(scope="module")

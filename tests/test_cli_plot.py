@@ -103,7 +103,11 @@ def test_optimize_command_writes_a_report(tmp_path, capsys):
     assert set(d) >= {"cadence_rpm", "circular", "free", "gain_percent", "paper_table1"}
     # both arms had the same total budget; the free one started at the first circular optimum
     assert d["free"]["nfev"] <= 8 + 2 and d["circular"]["nfev"] <= 8 + 2
-    assert d["free"]["mean_crank_power_W"] >= d["circular_first"]["mean_crank_power_W"]
+    # method "converge" has no separate first circular optimum: the free arm starts from the
+    # circular one
+    first = d["circular_first"] or d["circular"]
+    assert d["free"]["mean_crank_power_W"] >= first["mean_crank_power_W"]
+    assert d["free"]["certificate"]["starts"] == 3 and len(d["free"]["starts"]) == 3
     assert d["paper_table1"] == [997.4, 1027.4, 3.0, 1.29, 91.8]
     for f in ("result.json", "summary.md", "optimal_ring.png", "cycle_circular.png",
               "cycle_free.png"):

@@ -169,11 +169,11 @@ def test_time_constant_sensitivity_and_robustness_run(rider):
     from chainopt import study
 
     rows = study.time_constant_sensitivity(rider, 90, factors=(0.5, 1.5), max_evals=6,
-                                           progress=False)
+                                           method="sa", progress=False)
     assert [r["factor"] for r in rows] == [0.5, 1.5]
     assert rows[0]["tau_act_s"] == pytest.approx(0.005) and rows[1]["tau_deact_s"] == \
         pytest.approx(0.03)
-    rob = study.robustness(rider, 90, seeds=(0, 1), max_evals=6, progress=False)
+    rob = study.robustness(rider, 90, seeds=(0, 1), max_evals=6, method="sa", progress=False)
     assert rob["optimal_W"]["min"] <= rob["optimal_W"]["max"] and len(rob["runs"]) == 2
 
 

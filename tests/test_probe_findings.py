@@ -277,7 +277,7 @@ REP = dict(max_evals=1, seeds=1, sensitivity=(), cycles=1, threads=1, out="rp")
     (dict(cadences=[90, 90]), ValueError, "cadences must not repeat"),
     (dict(cadences=[90], seeds=1.5), TypeError, "seeds must be an integer, got 1.5"),
     (dict(cadences=[90], seeds="abc"), TypeError, "seeds must be an integer"),
-    (dict(cadences=[90], seeds=None), TypeError, "seeds must be an integer"),
+    (dict(cadences=[90], seeds=[1]), TypeError, "seeds must be an integer"),
     (dict(cadences=[90], seeds=0), ValueError, "seeds must be >= 1"),
     (dict(cadences=[90], sensitivity="x"), TypeError, "sensitivity must be a sequence"),
     (dict(cadences=[90], sensitivity=[-1]), ValueError, r"sensitivity\[0\] must be > 0"),

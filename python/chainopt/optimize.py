@@ -1,7 +1,18 @@
 """Optimize excitations (and the chainring shape) for maximal mean crank power
 (Rankin & Neptune 2008, sec. 2.3): ``optimize(rider, cadence_rpm, ring="free", method=...)``.
 
-Methods: ``"sa"`` (Goffe et al. 1994 simulated annealing, the paper's; :mod:`chainopt.anneal`);
+The default method, ``"converge"`` (:data:`CONVERGE`), runs several starts (3: the paper's
+annealing with seeds ``seed``, ``seed + 1``, ...), each followed by ``LD_SLSQP`` on the CVODES
+gradient at rtol 1e-7, restarted until the last restart gains less than 1e-5 of the power and
+the projected gradient on the bounds is below 1e-3; the best start is the result, and every
+result carries a :class:`Certificate` (projected gradient, active bounds, last gain, starts
+within 0.1 % of the best) and the end point of every start (:class:`StartEnd`).
+``ring="ellipse"`` optimizes an ellipse (a, b, phi; n1 = n2 = 1); ``max_ratio`` limits the
+ring's ratio Dmax / Dmin (an inequality constraint of the gradient methods, a rejection of
+points beyond it for the others).  The objective lives in :mod:`chainopt.objective`, the NLopt
+drivers in :mod:`chainopt._nlopt`; their names are importable from here as well.
+
+Other methods: ``"sa"`` (Goffe et al. 1994 simulated annealing, the paper's; :mod:`chainopt.anneal`);
 NLopt's algorithms by name -- global ``GN_CRS2_LM``, ``GN_ISRES``, ``GN_ESCH``, ``GN_DIRECT_L``,
 ``G_MLSL_LDS`` (with an LN_BOBYQA local optimizer), local derivative-free ``LN_BOBYQA``,
 ``LN_SBPLX``, ``LN_COBYLA``, local gradient-based ``LD_SLSQP``, ``LD_MMA``, ``LD_LBFGS``; and
@@ -491,9 +502,7 @@ def _converge(obj, space, x0, max_evals, seed, chains, sa_options, bar, cv, free
         left = max_evals - obj.nfev
         if left < 1 or obj.interrupt:
             break
-        per = left // (K - k)
-        if per < 1:
-            break
+        per = max(1, left // (K - k))  # a budget below one per start: fewer starts
         n0 = obj.nfev
         obj.rtol, obj.atol = free_tol
         obj.best = (-math.inf, None)
@@ -614,6 +623,20 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free",
     of continuing a different run.  Ctrl-C does not write a checkpoint: the last periodic
     one stays resumable.  Gradient-based methods and stages (``LD_*``, ``"multistart"``,
     ``"pipeline:...+LD_..."``) do not checkpoint: ``checkpoint`` with them is a ValueError.
+    Method ``"converge"`` checkpoints each finished start (its end point, the objective's
+    counters and the history); a resumed run continues with the next start, and the start that
+    was running when the run was killed is run again from its beginning, so the result equals an
+    uninterrupted run's.
+
+    ``cv_options``: settings of method ``"converge"`` (:data:`CONVERGE`; ``"converge:LD_MMA"``
+    chooses its gradient method).  A given ``rtol`` holds for all its stages.
+    ``max_ratio``: the largest ring ratio Dmax / Dmin (:attr:`Chainring.ratio`) allowed, for
+    ``ring="free"`` or ``"ellipse"``: an NLopt inequality constraint of the gradient methods
+    (LD_SLSQP, LD_MMA), a rejection (scored as failed, not simulated) of points beyond it for
+    annealing and the derivative-free methods; the result's ratio is within
+    :data:`chainopt.objective.RATIO_TOL` (relative) of it.  ``certify``: compute the
+    certificate's projected gradient of methods other than ``"converge"`` (one gradient at the
+    result, at most GRADIENT_RTOL, not counted in nfev) when the run has none there.
     """
     if not isinstance(rider, Rider):
         raise TypeError(f"rider must be a chainopt.Rider, got {type(rider).__name__}")
