@@ -175,7 +175,8 @@ def test_converge_on_the_ellipse_lists_every_start(rider, tmp_path):
     # the finished run is kept in its checkpoint with the certificate and the starts
     again = chainopt.optimize(rider, 90, checkpoint=str(tmp_path / "c.ckpt"), resume=True, **kw)
     assert again.certificate == r.certificate
-    assert [e.mean_crank_power for e in again.starts] == [e.mean_crank_power for e in r.starts]
+    np.testing.assert_array_equal([e.mean_crank_power for e in again.starts],
+                                  [e.mean_crank_power for e in r.starts])  # NaN: a failed start
     # ... and in the study's JSON
     back = study._opt_from_json(json.loads(json.dumps(study._opt_to_json(r))))
     assert back.certificate == r.certificate and len(back.starts) == 3

@@ -77,10 +77,11 @@ METHODS = ("converge", "sa", "pipeline", "multistart") + NLOPT_GLOBAL + NLOPT_LO
     NLOPT_GRADIENT
 #: the default method of :func:`optimize` and of the studies
 DEFAULT_METHOD = "converge"
-#: method "converge" (``cv_options``): ``starts`` independent starts (at least 3 distinct by
-#: default), each a global stage -- ``"sa"``: the paper's annealing from x0 with seed
-#: ``seed + k`` and the share ``global_share`` of the start's budget; ``"perturb"``: x0 and
-#: x0 + N(0, ``spread`` x range) -- then the gradient method ``local`` at CVODE rtol = atol
+#: method "converge" (``cv_options``): ``starts`` independent starts (3 by default), the first
+#: from x0, the others from x0 + N(0, ``spread`` x range) (seeded, clipped to the bounds), each
+#: a global stage -- ``"sa"``: the paper's annealing with seed ``seed + k`` and the share
+#: ``global_share`` of the start's budget; ``"perturb"``: none -- then the gradient method
+#: ``local`` at CVODE rtol = atol
 #: ``rtol``, restarted (``round_evals`` evaluations a round) until the last restart gained less
 #: than ``gain_tol`` (relative) and the projected gradient (:func:`projected_gradient`) is below
 #: ``pg_tol``, or until two restarts in a row gained less than ``gain_tol`` (stalled), or the
@@ -421,6 +422,7 @@ def _converge_local(obj, xs, budget, cv, hist):
     lo, hi = space.lower, space.upper
     stop_at = obj.nfev + int(budget)
     gain, prev_gain, rounds = math.nan, math.nan, 0
+    round_evals, m = cv["round_evals"], ""
     x = np.clip(np.asarray(xs, float), lo, hi)
     v = -math.inf
     cert = Certificate(rtol=obj.rtol)
@@ -438,11 +440,14 @@ def _converge_local(obj, xs, budget, cv, hist):
                     cert = _certify(obj, x, v, g, gain=gain, rounds=rounds, converged=True)
                     return x, v, cert, "converged"
                 if rounds >= 1 and gain == 0.0:
-                    # a restart from the same point with the same gradient repeats the round
-                    return x, v, cert, (f"stalled: the last restart gained nothing; projected "
-                                        f"gradient {cert.projected_gradient:.2e} (pg_tol "
-                                        f"{cv['pg_tol']:g})")
-                if rounds >= 2 and gain < cv["gain_tol"] and prev_gain < cv["gain_tol"]:
+                    # a restart from the same point with the same gradient repeats the round:
+                    # one cut short by its budget gets twice the budget, else it is the end
+                    if m != "maxeval reached" or round_evals >= stop_at - obj.nfev:
+                        return x, v, cert, (f"stalled: the last restart gained nothing; "
+                                            f"projected gradient {cert.projected_gradient:.2e} "
+                                            f"(pg_tol {cv['pg_tol']:g})")
+                    round_evals *= 2
+                if rounds >= 2 and 0 < gain < cv["gain_tol"] and prev_gain < cv["gain_tol"]:
                     return x, v, cert, (f"stalled: two restarts gained < {cv['gain_tol']:g}; "
                                         f"projected gradient {cert.projected_gradient:.2e} "
                                         f"(pg_tol {cv['pg_tol']:g})")
@@ -452,7 +457,7 @@ def _converge_local(obj, xs, budget, cv, hist):
                                         else "budget spent before convergence")
                 obj.best = (v, x.copy())
                 _, m, _ = _nlopt_grad_run(cv["local"], obj, x, lo, hi,
-                                          min(cv["round_evals"], left), hist, start=(v, g))
+                                          min(round_evals, left), hist, start=(v, g))
                 rounds += 1
                 prev_gain = gain
                 vb, xb = obj.best
@@ -507,20 +512,22 @@ def _converge(obj, space, x0, max_evals, seed, chains, sa_options, bar, cv, free
         obj.rtol, obj.atol = free_tol
         obj.best = (-math.inf, None)
         obj.reject_infeasible = True
+        # start 0 from x0, the others from x0 + N(0, spread x range) (clipped; x0 if that is
+        # beyond max_ratio), so that the starts differ even when annealing gets few evaluations
         xs = x0
-        gmsg = ""
-        if cv["global"] == "sa" and per >= 4:
-            gb = max(2, int(round(per * cv["global_share"])))
-            res = _run_sa(obj, space, x0, gb, seed + k, chains, sa_options, bar)
-            hist.extend((n0 + int(e[0]), e[1]) for e in res.history)
-            gmsg = f"sa (seed {seed + k}, {obj.nfev - n0} evaluations): {res.message}; "
-            if obj.best[1] is not None:
-                xs = obj.best[1]
-        elif perturb[k] is not None:
+        if perturb[k] is not None:
             xs = np.clip(x0 + perturb[k] * (space.upper - space.lower), space.lower,
                          space.upper)
             if not obj.feasible(xs):
                 xs = x0
+        gmsg = ""
+        if cv["global"] == "sa" and per >= 4:
+            gb = max(2, int(round(per * cv["global_share"])))
+            res = _run_sa(obj, space, xs, gb, seed + k, chains, sa_options, bar)
+            hist.extend((n0 + int(e[0]), e[1]) for e in res.history)
+            gmsg = f"sa (seed {seed + k}, {obj.nfev - n0} evaluations): {res.message}; "
+            if obj.best[1] is not None:
+                xs = obj.best[1]
         if obj.interrupt:
             if obj.best[1] is not None:
                 v = obj.best[0]
