@@ -1,7 +1,18 @@
 """Optimize excitations (and the chainring shape) for maximal mean crank power
 (Rankin & Neptune 2008, sec. 2.3): ``optimize(rider, cadence_rpm, ring="free", method=...)``.
 
-Methods: ``"sa"`` (Goffe et al. 1994 simulated annealing, the paper's; :mod:`chainopt.anneal`);
+The default method, ``"converge"`` (:data:`CONVERGE`), runs several starts (3: the paper's
+annealing with seeds ``seed``, ``seed + 1``, ...), each followed by ``LD_SLSQP`` on the CVODES
+gradient at rtol 1e-7, restarted until the last restart gains less than 1e-5 of the power and
+the projected gradient on the bounds is below 1e-3; the best start is the result, and every
+result carries a :class:`Certificate` (projected gradient, active bounds, last gain, starts
+within 0.1 % of the best) and the end point of every start (:class:`StartEnd`).
+``ring="ellipse"`` optimizes an ellipse (a, b, phi; n1 = n2 = 1); ``max_ratio`` limits the
+ring's ratio Dmax / Dmin (an inequality constraint of the gradient methods, a rejection of
+points beyond it for the others).  The objective lives in :mod:`chainopt.objective`, the NLopt
+drivers in :mod:`chainopt._nlopt`; their names are importable from here as well.
+
+Other methods: ``"sa"`` (Goffe et al. 1994 simulated annealing, the paper's; :mod:`chainopt.anneal`);
 NLopt's algorithms by name -- global ``GN_CRS2_LM``, ``GN_ISRES``, ``GN_ESCH``, ``GN_DIRECT_L``,
 ``G_MLSL_LDS`` (with an LN_BOBYQA local optimizer), local derivative-free ``LN_BOBYQA``,
 ``LN_SBPLX``, ``LN_COBYLA``, local gradient-based ``LD_SLSQP``, ``LD_MMA``, ``LD_LBFGS``; and
@@ -35,49 +46,131 @@ run to exactly the result of an uninterrupted one (see :func:`optimize`).
 
 from __future__ import annotations
 
-import collections
-import contextlib
 import math
 import os
-import signal
 import sys
-import threading
 import time
-import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from . import _checkpoint as ck
-from . import _core
+from . import _core  # noqa: F401 - re-exported (tests and scripts replace the core here too)
 from . import _validate as V
 from .anneal import anneal
 from .chainring import Chainring
-from .design import N_EXC, DesignSpace
-from .errors import AccuracyError, ChainoptError, ChainoptWarning, OptimizationError
-from .simulate import ENERGY_RESIDUAL_MAX, RTOL_MAX, EnergyAccount, check_tolerances
+from .design import DesignSpace
+from .errors import AccuracyError, OptimizationError
+from .simulate import ENERGY_RESIDUAL_MAX, RTOL_MAX, check_tolerances
 from .excitation import Excitation
 from .rider import Rider
+# the objective and the NLopt drivers live in their own modules; their public names (and the
+# private ones scripts used) stay importable from here
+from .objective import (CONVERGE_RTOL, DEFAULT_RTOL, FAILED, GRADIENT_MAX_STEPS,  # noqa: F401
+                        GRADIENT_RTOL, RATIO_TOL, _INTERRUPTED, Objective, _BudgetSpent,
+                        _gradient, _guarded, _Interrupted, _sigint_stops, _stop_message,
+                        gradient, projected_gradient, verify_power)
+from ._nlopt import (MULTISTART, NLOPT_GLOBAL, NLOPT_GRADIENT, NLOPT_LOCAL,  # noqa: F401
+                     _multistart, _nlopt_grad_run, _nlopt_run, ratio_constraint)
 
-NLOPT_GLOBAL = ("GN_CRS2_LM", "GN_ISRES", "GN_ESCH", "GN_DIRECT_L", "G_MLSL_LDS")
-NLOPT_LOCAL = ("LN_BOBYQA", "LN_SBPLX", "LN_COBYLA")
-NLOPT_GRADIENT = ("LD_SLSQP", "LD_MMA", "LD_LBFGS")
-METHODS = ("sa", "pipeline", "multistart") + NLOPT_GLOBAL + NLOPT_LOCAL + NLOPT_GRADIENT
-#: score of a point whose simulation failed [W]
-FAILED = -1.0e4
-_INTERRUPTED = "interrupted (Ctrl-C): best point so far"
-#: CVODE rtol = atol of derivative-free methods unless given (``bench/bench_tolerance.py``)
-DEFAULT_RTOL = 1e-5
-#: CVODE rtol = atol of gradient-based methods (and of :func:`gradient`) unless given
-GRADIENT_RTOL = 1e-6
-#: CVODE step limit per leg of the optimizers' gradient evaluations: ~15 times the steps of a
-#: normal one at GRADIENT_RTOL (~1200 per leg), so that a design whose dynamics turn very stiff
-#: fails in seconds instead of integrating 45 sensitivities over 200 000 tiny steps
-GRADIENT_MAX_STEPS = 20000
-#: multistart defaults: starts; the standard deviation of the start perturbations as a fraction
-#: of each variable's range (None: uniformly random starts); the share of the budget spent on
-#: the starts (evenly) before the best point found is polished with the rest
-MULTISTART = {"starts": 4, "spread": 0.1, "screen": 0.5}
+METHODS = ("converge", "sa", "pipeline", "multistart") + NLOPT_GLOBAL + NLOPT_LOCAL + \
+    NLOPT_GRADIENT
+#: the default method of :func:`optimize` and of the studies
+DEFAULT_METHOD = "converge"
+#: method "converge" (``cv_options``): ``starts`` independent starts (3 by default), the first
+#: from x0, the others from x0 + N(0, ``spread`` x range) (seeded, clipped to the bounds), each
+#: a global stage -- ``"sa"``: the paper's annealing with seed ``seed + k`` and the share
+#: ``global_share`` of the start's budget; ``"perturb"``: none -- then the gradient method
+#: ``local`` at CVODE rtol = atol
+#: ``rtol``, restarted (``round_evals`` evaluations a round) until the last restart gained less
+#: than ``gain_tol`` (relative) and the projected gradient (:func:`projected_gradient`) is below
+#: ``pg_tol``, or until two restarts in a row gained less than ``gain_tol`` (stalled), or the
+#: start's budget is spent.  pg_tol = gain_tol / 0.01: a step of 1 % of every range along the
+#: projected gradient would gain at most gain_tol to first order.  The starts share the budget
+#: evenly (what one leaves goes to the next); the best start is the result.
+CONVERGE = {"starts": 3, "global": "sa", "global_share": 0.5, "local": "LD_SLSQP",
+            "rtol": CONVERGE_RTOL, "round_evals": 40, "gain_tol": 1e-5, "pg_tol": 1e-3,
+            "spread": 0.1}
+#: starts whose verified power is within this fraction of the best one's agree
+AGREE_TOL = 1e-3
+
+
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """How sure an optimum is (:attr:`OptResult.certificate`).
+
+    ``projected_gradient``: norm of the power's gradient in the unit box, relative to the power,
+    with the components that a bound holds zeroed (:func:`projected_gradient`; nan when no
+    gradient was computed at the point); ``active_bounds``: the bounds (and the ratio limit)
+    that hold it, e.g. ``("ring.n2 upper",)``; ``last_gain``: relative power gain of the last
+    restart of the gradient stage (nan without restarts); ``rounds``: restarts; ``converged``:
+    the stopping test held (method ``"converge"``: last gain < gain_tol and projected gradient
+    < pg_tol; other methods: the projected gradient alone); ``rtol``: CVODE tolerance of the
+    gradient; ``starts_agreeing`` of ``starts``: how many starts ended within
+    :data:`AGREE_TOL` (0.1 %) of the best power (None for one start's own certificate)."""
+
+    projected_gradient: float = math.nan
+    active_bounds: tuple = ()
+    last_gain: float = math.nan
+    rounds: int = 0
+    converged: bool = False
+    rtol: float = math.nan
+    starts_agreeing: int | None = None
+    starts: int | None = None
+
+    def as_dict(self) -> dict:
+        return {"projected_gradient": self.projected_gradient,
+                "active_bounds": list(self.active_bounds), "last_gain": self.last_gain,
+                "rounds": self.rounds, "converged": self.converged, "rtol": self.rtol,
+                "starts_agreeing": self.starts_agreeing, "starts": self.starts}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Certificate":
+        def real(v):
+            return math.nan if v is None else float(v)
+
+        return cls(real(d.get("projected_gradient")), tuple(d.get("active_bounds", ())),
+                   real(d.get("last_gain")), int(d.get("rounds", 0)),
+                   bool(d.get("converged", False)), real(d.get("rtol")),
+                   None if d.get("starts_agreeing") is None else int(d["starts_agreeing"]),
+                   None if d.get("starts") is None else int(d["starts"]))
+
+    def summary(self) -> str:
+        """One line: the certificate's numbers."""
+        agree = ("" if self.starts is None else
+                 f"; {self.starts_agreeing} of {self.starts} starts within "
+                 f"{100 * AGREE_TOL:g} % of the best")
+        bounds = ", ".join(self.active_bounds) or "none"
+        return (f"{'converged' if self.converged else 'NOT converged'}: projected gradient "
+                f"{self.projected_gradient:.2e}, last restart's gain {self.last_gain:.1e} "
+                f"({self.rounds} restarts), active bounds: {bounds}{agree}")
+
+
+@dataclass(frozen=True)
+class StartEnd:
+    """Where one start of a multi-start method ended: its design vector ``x``, its power
+    ``mean_crank_power`` [W] (re-simulated as :attr:`OptResult.mean_crank_power` is), its
+    ``certificate``, its ``seed``, the evaluations it used (``nfev``) and a ``message``."""
+
+    x: np.ndarray
+    mean_crank_power: float
+    certificate: Certificate
+    seed: int
+    nfev: int
+    message: str
+
+    def as_dict(self) -> dict:
+        return {"x": [float(v) for v in self.x], "mean_crank_power": self.mean_crank_power,
+                "certificate": self.certificate.as_dict(), "seed": self.seed, "nfev": self.nfev,
+                "message": self.message}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "StartEnd":
+        return cls(np.asarray(d["x"], float), float(d["mean_crank_power"]),
+                   Certificate.from_dict(d["certificate"]), int(d["seed"]), int(d["nfev"]),
+                   str(d["message"]))
 
 
 @dataclass(frozen=True)
@@ -118,6 +211,41 @@ class OptResult:
     #: evaluations rejected (scored as failed, counted in nfail) because their energy residual
     #: exceeded :data:`chainopt.simulate.ENERGY_RESIDUAL_MAX`
     ninaccurate: int = 0
+    #: how sure the optimum is (:class:`Certificate`)
+    certificate: Certificate = field(default_factory=Certificate)
+    #: every start's end point (:class:`StartEnd`), best first (method "converge"; empty for
+    #: single-start methods)
+    starts: tuple = ()
+    #: the ratio limit the run enforced (None: none)
+    max_ratio: float | None = None
+
+    @property
+    def ratio(self) -> float:
+        """Dmax / Dmin of the result's ring."""
+        return self.ring.ratio
+
+    @property
+    def orientation_deg(self) -> float:
+        """Orientation of the result ring's major axis [deg] (nan for a circle)."""
+        return self.ring.orientation_deg
+
+    def bound_notes(self) -> list:
+        """Sentences for the active bounds of the certificate: which bound holds the optimum,
+        and whether it is physical (:data:`chainopt.design.BOUND_NOTES`) or a limit of the
+        search (an arbitrary bound or the requested max_ratio)."""
+        from .design import BOUND_NOTES
+
+        out = []
+        for b in self.certificate.active_bounds:
+            why = BOUND_NOTES.get(b)
+            if why is None and b.split()[0].endswith(".A"):
+                why = "an excitation of 0 or 1 (physical)"
+            if why is None:
+                why = ("the requested ratio limit" if b.startswith("ratio") else
+                       "a bound of the search space, not of the physics: the optimum may lie "
+                       "beyond it")
+            out.append(f"{b}: {why}")
+        return out
 
     @property
     def sim_equivalents(self) -> float:
@@ -125,414 +253,6 @@ class OptResult:
         if self.ngrad == 0:
             return float(self.nfev)
         return float(self.nfev - self.ngrad + self.ngrad * self.grad_cost)
-
-
-class _BudgetSpent(Exception):
-    """An evaluation was asked for beyond the budget of the run or of its current stage."""
-
-
-class _Interrupted(KeyboardInterrupt):
-    """Ctrl-C was pressed during an optimization (raised at the next evaluation)."""
-
-
-@contextlib.contextmanager
-def _sigint_stops(obj):
-    """While active, Ctrl-C (SIGINT) does not raise wherever the interpreter happens to be
-    (inside NLopt's wrapper that leaves the optimizer calling on with an exception set: NLopt's
-    CRS2 keeps evaluating its population after a forced stop) but sets ``obj.interrupt``; the
-    next evaluation then raises :class:`_Interrupted`, which every driver turns into a clean
-    stop with the best point so far.  A second Ctrl-C raises KeyboardInterrupt at once.  Only
-    in the main thread (elsewhere Python delivers no signals), and not where SIGINT is ignored
-    (a background job)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    prev = signal.getsignal(signal.SIGINT)
-    if prev in (signal.SIG_IGN, None):
-        yield
-        return
-
-    def handler(signum, frame):
-        if obj.interrupt:
-            signal.signal(signal.SIGINT, prev)
-            raise KeyboardInterrupt
-        obj.interrupt = True
-
-    signal.signal(signal.SIGINT, handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, prev)
-
-
-def _guarded(obj, fn):
-    """The NLopt callback around ``fn(z, grad)``: an exhausted budget or Ctrl-C stops NLopt
-    (nlopt.ForcedStop), and any later call is answered at once without simulating (some NLopt
-    methods call on after a forced stop)."""
-    import nlopt
-
-    halted = [False]
-
-    def f(z, grad):
-        if halted[0]:
-            return 0.0
-        try:
-            return fn(z, grad)
-        except (_BudgetSpent, _Interrupted) as exc:
-            halted[0] = True
-            raise nlopt.ForcedStop(str(exc) or type(exc).__name__) from None
-        except BaseException:
-            halted[0] = True  # NLopt re-raises it when it returns
-            raise
-
-    return f
-
-
-def _stop_message(obj) -> str:
-    return _INTERRUPTED if obj.interrupt else "maxeval reached"
-
-
-class Objective:
-    """Mean crank power of design vectors, one C call per point or batch.
-
-    ``limit``: the number of evaluations after which any further one raises
-    :class:`_BudgetSpent` (None: no limit); :meth:`stage` narrows it for one stage of a run."""
-
-    def __init__(self, rider: Rider, cadence_rpm: float, space: DesignSpace, *, rtol=1e-5,
-                 atol=1e-5, cycles=4, mode="chainline", threads=None):
-        self.rider, self.space = rider, space
-        self.cadence_rpm, self.rtol, self.atol, self.cycles, self.mode = (
-            cadence_rpm, rtol, atol, cycles, mode)
-        self.threads = threads or os.cpu_count() or 1
-        fixed = None if space.free_ring else space.fixed_ring()
-        if fixed is not None:
-            fixed.check_mode(mode)
-        # a fixed general ring is passed once, shared by every point of a batch; superellipse
-        # rings (free, circular, fixed) go as an (m, 5) array as they always have
-        self._shared_ring = fixed.params if fixed is not None and fixed.support else None
-        self.nfev = 0
-        self.nfail = 0
-        self.ngrad = 0
-        self.ninaccurate = 0    # evaluations rejected for their energy residual (in nfail)
-        self.limit = None      # hard cap on nfev (the run's max_evals)
-        self.interrupt = False  # Ctrl-C seen (set by _sigint_stops)
-        self.time_grad = 0.0
-        self.grad_times = []  # wall time of each successful gradient evaluation [s]
-        self.best = (-math.inf, None)
-        self.t0 = time.perf_counter()
-        self.trace = []  # (nfev, ngrad, seconds since t0, best power)
-        self.log = None  # [digest of x, power, failed] per evaluation while recording
-        self._replay = collections.deque()
-
-    @contextlib.contextmanager
-    def stage(self, budget: int):
-        """Within the block at most ``budget`` more evaluations (and never past ``limit``)."""
-        outer = self.limit
-        cap = self.nfev + int(budget)
-        self.limit = cap if outer is None else min(outer, cap)
-        try:
-            yield
-        finally:
-            self.limit = outer
-
-    def left(self) -> int | None:
-        """Evaluations left under ``limit`` (None: no limit)."""
-        return None if self.limit is None else max(0, self.limit - self.nfev)
-
-    def _admit(self, k: int) -> None:
-        if self.interrupt:
-            raise _Interrupted("interrupted (Ctrl-C)")
-        if self.limit is not None and self.nfev + k > self.limit:
-            raise _BudgetSpent(f"evaluation budget spent ({self.limit})")
-
-    def _record(self):
-        self.trace.append((self.nfev, self.ngrad, time.perf_counter() - self.t0, self.best[0]))
-
-    def _rings(self, X):
-        """The rings argument of a batch call for the points X."""
-        if self._shared_ring is not None:
-            return self._shared_ring
-        return np.array([self.space.ring_params(x) for x in X])
-
-    # ---- counters and the evaluation log (checkpoints)
-    def state(self) -> dict:
-        return {"nfev": self.nfev, "nfail": self.nfail, "ninaccurate": self.ninaccurate,
-                "best_f": self.best[0], "best_x": self.best[1]}
-
-    def set_state(self, d: dict) -> None:
-        self.nfev, self.nfail = int(d["nfev"]), int(d["nfail"])
-        self.ninaccurate = int(d["ninaccurate"])
-        self.best = (float(d["best_f"]),
-                     None if d["best_x"] is None else np.array(d["best_x"], float))
-
-    def record(self, replay=()) -> None:
-        """Log every evaluation from now on; the first ones are taken from ``replay`` (the log
-        of an interrupted run) instead of being simulated, after checking that they are asked
-        for the same points."""
-        self.log = [list(e) for e in replay]
-        self._replay = collections.deque(self.log)
-
-    @property
-    def replaying(self) -> bool:
-        return bool(self._replay)
-
-    def _replayed(self, X):
-        if len(self._replay) < len(X):
-            raise ck.CheckpointError("the checkpoint's evaluation log ends inside a batch")
-        p, st = np.empty(len(X)), np.zeros(len(X), int)
-        for i, x in enumerate(X):
-            digest, value, failed = self._replay.popleft()
-            self.ninaccurate += failed == "inaccurate"
-            if digest != ck.x_digest(x):
-                raise ck.CheckpointError(
-                    f"resuming from the checkpoint: evaluation {self.nfev + i + 1} asks for a "
-                    "different point than the interrupted run did, so the optimizer did not "
-                    "repeat itself (another NLopt version?); delete the checkpoint file or pass "
-                    "resume=False")
-            p[i], st[i] = float(value), int(bool(failed))
-        return p, st
-
-    def batch(self, X) -> np.ndarray:
-        X = np.atleast_2d(np.asarray(X, float))
-        self._admit(len(X))
-        if self._replay:
-            p, st = self._replayed(X)
-        else:
-            rings = self._rings(X)
-            excs = np.array([self.space.exc_vector(x) for x in X])
-            p, st, resid = _core.simulate_batch(self.rider.core, rings, excs, self.cadence_rpm,
-                                                threads=self.threads, cycles=self.cycles,
-                                                mode=self.mode, rtol=self.rtol,
-                                                atol=self.atol, residual=True)
-            # a point whose energy balance does not close is not trusted: an optimizer would
-            # favour its integration error (scored as failed, counted in ninaccurate)
-            bad = (st == 0) & ~(resid <= ENERGY_RESIDUAL_MAX)
-            self.ninaccurate += int(bad.sum())
-            st = np.where(bad, -100, st)
-            p = np.where(st == 0, p, np.nan)
-            if self.log is not None:
-                self.log.extend([ck.x_digest(x), float(v), "inaccurate" if b else bool(s != 0)]
-                                for x, v, s, b in zip(X, p, st, bad))
-        self.nfev += len(X)
-        self.nfail += int(np.sum(st != 0))
-        i = int(np.nanargmax(p)) if np.any(np.isfinite(p)) else -1
-        if i >= 0 and p[i] > self.best[0]:
-            self.best = (float(p[i]), X[i].copy())
-        self._record()
-        return p
-
-    def __call__(self, x) -> float:
-        v = self.batch(np.asarray(x)[None, :])[0]
-        return float(v) if np.isfinite(v) else FAILED
-
-    def value_and_grad(self, x) -> tuple[float, np.ndarray]:
-        """Mean crank power [W] of design vector x and its gradient dP/dx [W per unit of each
-        design variable: per unit A, per cycle fraction of mu and sigma, per unit n, per unit
-        relative scale a and b, per unit ring exponent, per degree of phi] by CVODES forward
-        sensitivities (:func:`gradient`).  A failed simulation returns (FAILED, zeros)."""
-        x = np.asarray(x, float)
-        self._admit(1)
-        t = time.perf_counter()
-        try:
-            p, g, resid = _gradient(self.rider, self.space, self.cadence_rpm, x,
-                                    rtol=self.rtol, atol=self.atol, cycles=self.cycles,
-                                    mode=self.mode, threads=min(2, self.threads),
-                                    max_steps=GRADIENT_MAX_STEPS)
-            if resid > ENERGY_RESIDUAL_MAX:
-                self.ninaccurate += 1
-                p = math.nan
-        except (ChainoptError, ValueError):
-            p, g = math.nan, None
-        dt = time.perf_counter() - t
-        self.time_grad += dt
-        self.nfev += 1
-        self.ngrad += 1
-        if not np.isfinite(p):
-            self.nfail += 1
-            self._record()
-            return FAILED, np.zeros(self.space.n)
-        self.grad_times.append(dt)
-        if p > self.best[0]:
-            self.best = (float(p), x.copy())
-        self._record()
-        return float(p), g
-
-    def sim_time(self, x, repeat: int = 3) -> float:
-        """Median wall time [s] of one plain simulation of x (not counted in nfev)."""
-        rings, exc = self._rings([x]), self.space.exc_vector(x)
-        ts = []
-        for _ in range(repeat):
-            t = time.perf_counter()
-            _core.simulate_batch(self.rider.core, rings, np.array([exc]),
-                                 self.cadence_rpm, threads=1, cycles=self.cycles, mode=self.mode,
-                                 rtol=self.rtol, atol=self.atol)
-            ts.append(time.perf_counter() - t)
-        return float(np.median(ts))
-
-
-def _gradient(rider, space, cadence_rpm, x, *, rtol, atol, cycles, mode, threads,
-              max_steps=200000):
-    """(power [W], dP/dx) of design vector x of `space` (chain rule in :func:`gradient`)."""
-    x = space.check(x)
-    exc = space.exc_vector(x)  # mu wrapped into [0, 1): d(wrapped)/dmu = 1
-    if space.free_ring:
-        a, b, n1, n2, phi_deg = x[N_EXC:N_EXC + 5]
-        raw, perimeter = (a, b, n1, n2, math.radians(phi_deg)), space.teeth * space.pitch
-    else:
-        raw, perimeter = space.fixed_ring().params, 0.0
-    info, g = _core.simulate_grad(rider.core, raw, exc, cadence_rpm, cycles=cycles, mode=mode,
-                                  rtol=rtol, atol=atol, perimeter=perimeter,
-                                  ring_grad=space.free_ring, threads=threads,
-                                  max_steps=max_steps)
-    if space.free_ring:
-        g = g.copy()
-        g[N_EXC + 4] *= math.pi / 180.0  # phi in degrees in x, radians in C
-    return (float(sum(info["mean_power"])), g,
-            EnergyAccount.from_info(info).relative_residual)
-
-
-def gradient(rider: Rider, cadence_rpm: float, x, ring="free", *, rtol: float = GRADIENT_RTOL,
-             atol: float | None = None, cycles: int = 4, mode: str = "chainline",
-             threads: int = 2, max_steps: int = 200000) -> tuple[float, np.ndarray]:
-    """Mean crank power [W] of design vector ``x`` (:class:`chainopt.design.DesignSpace` of
-    ``ring``: ``"free"``, ``"circular"`` or a fixed :class:`Chainring`) and its gradient
-    dP/dx (same layout as x) [W per unit of each variable; per degree for ``ring.phi_deg``].
-
-    The gradient comes from CVODES forward sensitivities of the simulation (one integration of
-    the 40 or 45 sensitivity systems with the state); through the design mapping it includes the
-    perimeter normalization of free rings (only a/b matters: a dP/da + b dP/db = 0) and the
-    wrap of mu into [0, 1).  ``rtol``/``atol``: CVODE tolerances (atol defaults to rtol); the
-    gradient agrees with central differences of tightly integrated powers to 5e-5 of its norm
-    (worst component) at rtol 1e-9 and to 4e-4 at the default 1e-6
-    (``tests/test_sensitivity.py``).  ``threads``: 1 or 2 (the legs in parallel).
-    ``max_steps``: CVODE step limit per leg.  Raises ``chainopt._core.IntegrationError`` if the
-    simulation fails.
-    """
-    if not isinstance(rider, Rider):
-        raise TypeError(f"rider must be a chainopt.Rider, got {type(rider).__name__}")
-    cadence_rpm = V.real("cadence_rpm", cadence_rpm, lo=0, lo_open=True, hi=400.0)
-    rtol, atol = check_tolerances(rtol, rtol if atol is None else atol)
-    cycles = V.integer("cycles", cycles, lo=1, hi=1000)
-    threads = V.integer("threads", threads, lo=1, hi=2)
-    max_steps = V.integer("max_steps", max_steps, lo=10)
-    space = DesignSpace(ring=ring)
-    p, g, resid = _gradient(rider, space, cadence_rpm, space.check(x), rtol=rtol,
-                            atol=atol, cycles=cycles, mode=mode, threads=threads,
-                            max_steps=max_steps)
-    if resid > ENERGY_RESIDUAL_MAX:
-        warnings.warn(f"the energy balance of the analysed cycle closes only to {resid:.2e} of "
-                      f"the crank work (more than ENERGY_RESIDUAL_MAX = "
-                      f"{ENERGY_RESIDUAL_MAX:g}): power and gradient may be inaccurate; use a "
-                      f"tighter rtol (now {rtol:g})", ChainoptWarning, stacklevel=2)
-    return p, g
-
-
-def _nlopt_grad_run(alg, obj, x0, lo, hi, budget, hist, xtol_rel=1e-6, ftol_rel=1e-9):
-    """A gradient-based NLopt method in the unit box z = (x - lo) / (hi - lo), the objective
-    divided by s = 20 |dP/dz(x0)| (so the first steepest-ascent step, the scaled gradient, is
-    0.05 long: derived from the identity start Hessian of SLSQP and L-BFGS), with at most
-    ``budget`` evaluations (the start included).  Returns (x, message, success) as
-    :func:`_nlopt_run`."""
-    import nlopt
-
-    budget = int(budget)
-    if budget < 1 or obj.interrupt:
-        return None, _stop_message(obj) if obj.interrupt else "no evaluations left", False
-    with obj.stage(budget):
-        w = hi - lo
-        x0 = np.clip(np.asarray(x0, float), lo, hi)
-        try:
-            v0, g0 = obj.value_and_grad(x0)
-        except (_BudgetSpent, _Interrupted):
-            return None, _stop_message(obj), False
-        hist.append((obj.nfev, obj.best[0]))
-        if budget == 1 or v0 == FAILED:
-            return x0, "start point failed" if v0 == FAILED else "maxeval reached", False
-        gz0 = float(np.linalg.norm(g0 * w))
-        scale = 20.0 * gz0 if gz0 > 0 else 1.0
-        cache = {"z": (x0 - lo) / w, "v": v0, "g": g0}
-        opt = nlopt.opt(getattr(nlopt, alg), len(x0))
-        opt.set_lower_bounds(np.zeros(len(x0)))
-        opt.set_upper_bounds(np.ones(len(x0)))
-        opt.set_maxeval(budget)  # the start evaluation is reused once, below
-        opt.set_xtol_rel(xtol_rel)
-        opt.set_ftol_rel(ftol_rel)
-
-        def f(z, grad):
-            z = np.asarray(z, float)
-            if cache["z"] is not None and np.array_equal(z, cache["z"]):
-                v, g = cache["v"], cache["g"]  # NLopt starts at x0, evaluated above
-                cache["z"] = None
-            else:
-                # the stage's limit is the hard cap (NLopt's LBFGS may overrun maxeval)
-                x = lo + np.clip(z, 0.0, 1.0) * w
-                if grad.size > 0:
-                    v, g = obj.value_and_grad(x)
-                else:
-                    v, g = obj(x), None
-                hist.append((obj.nfev, obj.best[0]))
-            if grad.size > 0:
-                grad[:] = g * w / scale
-            return v / scale
-
-        opt.set_max_objective(_guarded(obj, f))
-        try:
-            z = opt.optimize((x0 - lo) / w)
-            code = opt.last_optimize_result()
-            msg = {1: "success", 2: "stopval reached", 3: "ftol reached", 4: "xtol reached",
-                   5: "maxeval reached", 6: "maxtime reached"}.get(code, "finished")
-            return lo + np.clip(z, 0, 1) * w, msg, code in (1, 2, 3, 4)
-        except nlopt.ForcedStop:
-            return None, _stop_message(obj), False
-        except KeyboardInterrupt:
-            obj.interrupt = True
-            return None, _INTERRUPTED, False
-        except nlopt.RoundoffLimited:
-            return None, "roundoff limited", True
-        except RuntimeError as exc:
-            return None, f"NLopt failure: {exc}", False
-
-
-def _multistart(alg, obj, space, x0, budget, seed, hist, ms_options):
-    """``alg`` from x0 and from ``starts - 1`` random points, x0 + N(0, spread (hi - lo))
-    clipped to the bounds (uniform in the bounds if spread is None), seeded; the starts share
-    the fraction ``screen`` of the budget evenly, then ``alg`` continues from the best point
-    found with the rest.  Returns (message, success)."""
-    opts = dict(MULTISTART)
-    opts.update(ms_options or {})
-    unknown = set(opts) - set(MULTISTART)
-    if unknown:
-        raise ValueError(f"unknown ms_options {sorted(unknown)}; known: {sorted(MULTISTART)}")
-    k = V.integer("ms_options['starts']", opts["starts"], lo=1)
-    screen = V.real("ms_options['screen']", opts["screen"], lo=0, lo_open=True, hi=1.0)
-    if opts["spread"] is not None:
-        opts["spread"] = V.real("ms_options['spread']", opts["spread"], lo=0, lo_open=True)
-    rng = np.random.default_rng(seed)
-    lo, hi = space.lower, space.upper
-    per = budget if k == 1 else max(2, int(budget * screen) // k)
-    msgs, ok = [], False
-    for j in range(k):
-        if j == 0:
-            xs = np.asarray(x0, float)
-        elif opts["spread"] is None:
-            xs = rng.uniform(lo, hi)
-        else:
-            xs = np.clip(x0 + rng.normal(0.0, float(opts["spread"]), len(x0)) * (hi - lo), lo, hi)
-        left = budget - obj.nfev
-        if left < 1:
-            break
-        _, m, s = _nlopt_grad_run(alg, obj, xs, lo, hi, min(per, left), hist)
-        msgs.append(m)
-        ok = ok or s
-        if obj.interrupt:  # Ctrl-C: no further starts, no polish
-            break
-    msg = f"{alg} x {len(msgs)} starts: " + ", ".join(msgs)
-    left = budget - obj.nfev
-    if k > 1 and left >= 2 and obj.best[1] is not None and not obj.interrupt:
-        _, m, ok = _nlopt_grad_run(alg, obj, obj.best[1], lo, hi, left, hist)
-        msg += f"; from the best: {m}"
-    return msg, ok
-
 
 
 class _Progress:
@@ -563,66 +283,6 @@ class _Progress:
     def close(self):
         if self.enabled:
             (sys.stdout if "ipykernel" in sys.modules else sys.stderr).write("\n")
-
-
-def _nlopt_run(alg, obj, x0, lo, hi, budget, seed, hist, local=None, after_eval=None):
-    """NLopt method ``alg`` from x0 with at most ``budget`` evaluations (the objective's stage
-    limit is the hard cap: NLopt takes a maxeval of 0 or less as no limit, and MLSL's local
-    runs may overrun it).  Returns (x or None, message, success); the run's best point is the
-    objective's, ``obj.best``."""
-    import nlopt
-
-    budget = int(budget)
-    if budget < 1 or obj.interrupt:
-        return None, _stop_message(obj) if obj.interrupt else "no evaluations left", False
-    with obj.stage(budget):
-        opt = nlopt.opt(getattr(nlopt, alg), len(x0))
-        nlopt.srand(int(seed))
-        opt.set_lower_bounds(lo)
-        opt.set_upper_bounds(hi)
-        opt.set_maxeval(budget)
-        if alg == "G_MLSL_LDS":
-            loc = nlopt.opt(nlopt.LN_BOBYQA, len(x0))
-            loc.set_xtol_rel(1e-4)
-            loc.set_maxeval(max(50, budget // 10))
-            opt.set_local_optimizer(loc)
-
-        def f(x, grad):
-            v = obj(x)
-            hist.append((obj.nfev, obj.best[0]))
-            if after_eval is not None:
-                after_eval()
-            return v
-
-        opt.set_max_objective(_guarded(obj, f))
-        if alg.startswith("LN"):
-            opt.set_xtol_rel(1e-6)
-            opt.set_initial_step((hi - lo) * 0.05)
-        try:
-            if alg.startswith("LN"):
-                # a local method starts from x0, but BOBYQA moves a start that lies within its
-                # initial step of a bound before the first evaluation (Powell 2009): evaluate
-                # x0 itself first, so a refinement never ends below its starting point
-                f(np.clip(x0, lo, hi), None)
-                if budget == 1:
-                    return np.clip(x0, lo, hi), "maxeval reached", False
-                opt.set_maxeval(budget - 1)
-            x = opt.optimize(np.clip(x0, lo, hi))
-            code = opt.last_optimize_result()
-            msg = {1: "success", 2: "stopval reached", 3: "ftol reached", 4: "xtol reached",
-                   5: "maxeval reached", 6: "maxtime reached"}.get(code, "finished")
-            return x, msg, code in (1, 2, 3, 4)
-        except (nlopt.ForcedStop, _BudgetSpent, _Interrupted):
-            return None, _stop_message(obj), False
-        except KeyboardInterrupt:
-            obj.interrupt = True
-            return None, _INTERRUPTED, False
-        except ck.CheckpointError:
-            raise
-        except nlopt.RoundoffLimited:
-            return None, "roundoff limited", True
-        except RuntimeError as exc:
-            return None, f"NLopt failure: {exc}", False
 
 
 def sa_schedule(n: int, max_evals: int, chains: int = 2, temperatures: int = 12) -> dict:
@@ -690,12 +350,229 @@ def _run_sa(obj, space, x0, budget, seed, chains, sa_options, bar, ckpt=None):
                   chains=chains or 2, callback=bar, **opts)
 
 
-def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str = "sa", *,
-             seed: int = 0, max_evals: int = 5000, x0=None, chains: int | None = None,
-             threads: int | None = None, rtol: float | None = None, atol: float | None = None,
-             mode: str = "chainline", progress: bool | None = None, sa_options=None,
-             cycles: int = 4, checkpoint=None, checkpoint_every: float = 30.0,
-             resume: bool = False, ms_options=None) -> OptResult:
+def _cv_options(cv_options) -> dict:
+    """CONVERGE updated by ``cv_options``, checked (ValueError/TypeError naming the key)."""
+    if cv_options is not None and not isinstance(cv_options, dict):
+        raise TypeError(f"cv_options must be a dict or None, got {cv_options!r}")
+    opts = dict(CONVERGE)
+    opts.update(cv_options or {})
+    unknown = sorted(set(opts) - set(CONVERGE), key=str)
+    if unknown:
+        raise ValueError(f"unknown cv_options {unknown}; known: {sorted(CONVERGE)}")
+    opts["starts"] = V.integer("cv_options['starts']", opts["starts"], lo=1, hi=1000)
+    V.choice("cv_options['global']", opts["global"], ("sa", "perturb"))
+    opts["global_share"] = V.real("cv_options['global_share']", opts["global_share"], lo=0,
+                                  hi=1, hi_open=True)
+    V.choice("cv_options['local']", opts["local"], ("LD_SLSQP", "LD_MMA", "LD_LBFGS"))
+    opts["rtol"] = check_tolerances(opts["rtol"], opts["rtol"])[0]
+    opts["round_evals"] = V.integer("cv_options['round_evals']", opts["round_evals"], lo=2)
+    for k in ("gain_tol", "pg_tol", "spread"):
+        opts[k] = V.real(f"cv_options['{k}']", opts[k], lo=0, lo_open=True)
+    return opts
+
+
+def _certify(obj, x, v, g, *, gain=math.nan, rounds=0, converged=None, pg_tol=None):
+    """Certificate of the point x of power v and gradient g (None: not computed)."""
+    if g is None or not math.isfinite(v) or v == FAILED:
+        return Certificate(last_gain=gain, rounds=rounds, converged=False, rtol=obj.rtol)
+    cg = None
+    if obj.max_ratio is not None:
+        cg = np.zeros(obj.space.n)
+        ratio_constraint(obj.space, obj.max_ratio, obj.space.lower, obj.space.upper)(
+            (x - obj.space.lower) / (obj.space.upper - obj.space.lower), cg)
+    pg, active = projected_gradient(obj.space, x, g, v, max_ratio=obj.max_ratio,
+                                    constraint_grad=cg)
+    if converged is None:
+        converged = pg < (pg_tol if pg_tol is not None else CONVERGE["pg_tol"])
+    return Certificate(pg, active, gain, rounds, bool(converged), obj.rtol)
+
+
+def _value_grad_at(obj, x):
+    """(power, gradient) at x: the objective's last gradient evaluation when it was at x,
+    else a new one."""
+    lg = obj.last_grad
+    if lg is not None and np.array_equal(lg[0], x):
+        return lg[1], lg[2]
+    return obj.value_and_grad(x)
+
+
+def _rescaled(obj, x, v, g):
+    """x with the ring's (a, b) at geometric mean 1 (the same ring), and its gradient: with
+    a' = a / s, dP/da' = s dP/da (derived: P depends on a/b only)."""
+    space = obj.space
+    if not space.free_ring or g is None:
+        return x, g
+    from .design import N_EXC
+
+    s_ = math.sqrt(x[N_EXC] * x[N_EXC + 1])
+    xr = space.rescale_ring(x)
+    if not np.allclose(xr[N_EXC:N_EXC + 2] * s_, x[N_EXC:N_EXC + 2], rtol=1e-12):
+        return x, g  # clipped: not the same ring; keep x as it is
+    g = np.array(g, float)
+    g[N_EXC:N_EXC + 2] *= s_
+    return xr, g
+
+
+def _converge_local(obj, xs, budget, cv, hist):
+    """The gradient stage of one start of method "converge", from xs with at most ``budget``
+    evaluations: ``cv['local']`` restarted from its best point until the stopping test holds
+    (:data:`CONVERGE`).  Returns (x, power, Certificate, message) or None if the start point
+    failed."""
+    space = obj.space
+    lo, hi = space.lower, space.upper
+    stop_at = obj.nfev + int(budget)
+    gain, prev_gain, rounds = math.nan, math.nan, 0
+    round_evals, m = cv["round_evals"], ""
+    x = np.clip(np.asarray(xs, float), lo, hi)
+    v = -math.inf
+    cert = Certificate(rtol=obj.rtol)
+    try:
+        with obj.stage(budget):
+            v, g = obj.value_and_grad(x)
+            hist.append((obj.nfev, obj.best[0]))
+            if v == FAILED:
+                return None
+            x, g = _rescaled(obj, x, v, g)
+            cert = _certify(obj, x, v, g, converged=False)
+            while True:
+                if rounds >= 1 and gain < cv["gain_tol"] and \
+                        cert.projected_gradient < cv["pg_tol"]:
+                    cert = _certify(obj, x, v, g, gain=gain, rounds=rounds, converged=True)
+                    return x, v, cert, "converged"
+                if rounds >= 1 and gain == 0.0:
+                    # a restart from the same point with the same gradient repeats the round:
+                    # one cut short by its budget gets twice the budget, else it is the end
+                    if m != "maxeval reached" or round_evals >= stop_at - obj.nfev:
+                        return x, v, cert, (f"stalled: the last restart gained nothing; "
+                                            f"projected gradient {cert.projected_gradient:.2e} "
+                                            f"(pg_tol {cv['pg_tol']:g})")
+                    round_evals *= 2
+                if rounds >= 2 and 0 < gain < cv["gain_tol"] and prev_gain < cv["gain_tol"]:
+                    return x, v, cert, (f"stalled: two restarts gained < {cv['gain_tol']:g}; "
+                                        f"projected gradient {cert.projected_gradient:.2e} "
+                                        f"(pg_tol {cv['pg_tol']:g})")
+                left = stop_at - obj.nfev
+                if left < 2 or obj.interrupt:
+                    return x, v, cert, (_INTERRUPTED if obj.interrupt
+                                        else "budget spent before convergence")
+                obj.best = (v, x.copy())
+                _, m, _ = _nlopt_grad_run(cv["local"], obj, x, lo, hi,
+                                          min(round_evals, left), hist, start=(v, g))
+                rounds += 1
+                prev_gain = gain
+                vb, xb = obj.best
+                if not vb > v:
+                    gain = 0.0
+                else:
+                    # the round's best point, with its gradient (evaluated again if the round
+                    # found it by a value-only evaluation; that value then stands)
+                    v1, g1 = _value_grad_at(obj, xb)
+                    if v1 == FAILED:
+                        cert = Certificate(last_gain=(vb - v) / abs(v), rounds=rounds,
+                                           rtol=obj.rtol)
+                        return xb, vb, cert, "the gradient at the best point failed"
+                    gain = (v1 - v) / abs(v)
+                    x, g = _rescaled(obj, xb, v1, g1)
+                    v = v1
+                cert = _certify(obj, x, v, g, gain=gain, rounds=rounds, converged=False)
+                if m == _INTERRUPTED:
+                    return x, v, cert, _INTERRUPTED
+    except (_BudgetSpent, _Interrupted):
+        msg = _INTERRUPTED if obj.interrupt else "budget spent before convergence"
+        if obj.best[1] is not None and obj.best[0] > v:  # found after the last certified point
+            vb, xb = obj.best
+            return xb, vb, Certificate(last_gain=(vb - v) / abs(v) if math.isfinite(v)
+                                       else math.nan, rounds=rounds, rtol=obj.rtol), msg
+        return x, v, cert, msg
+
+
+def _converge(obj, space, x0, max_evals, seed, chains, sa_options, bar, cv, free_tol, hist,
+              ckpt=None):
+    """Method "converge" (:data:`CONVERGE`): the starts one after another; returns (StartEnd
+    list, best first; message).  With a checkpoint, each finished start is saved (with the
+    objective's counters and the history), and a resumed run continues with the next start;
+    the start in progress when a run was killed is run again from its beginning."""
+    K = cv["starts"]
+    ends = []
+    if ckpt is not None:
+        st = ckpt.entry.get("converge")
+        if st is not None:
+            ends = [StartEnd.from_dict(d) for d in st["starts"]]
+            obj.set_state(st["objective"])
+            obj.ngrad = int(st["ngrad"])
+            hist[:] = [tuple(h) for h in st["history"]]
+    rng = np.random.default_rng(seed)
+    perturb = [None] + [rng.normal(0.0, cv["spread"], space.n) for _ in range(K - 1)]
+    for k in range(len(ends), K):
+        left = max_evals - obj.nfev
+        if left < 1 or obj.interrupt:
+            break
+        per = max(1, left // (K - k))  # a budget below one per start: fewer starts
+        n0 = obj.nfev
+        obj.rtol, obj.atol = free_tol
+        obj.best = (-math.inf, None)
+        obj.reject_infeasible = True
+        # start 0 from x0, the others from x0 + N(0, spread x range) (clipped; x0 if that is
+        # beyond max_ratio), so that the starts differ even when annealing gets few evaluations
+        xs = x0
+        if perturb[k] is not None:
+            xs = np.clip(x0 + perturb[k] * (space.upper - space.lower), space.lower,
+                         space.upper)
+            if not obj.feasible(xs):
+                xs = x0
+        gmsg = ""
+        if cv["global"] == "sa" and per >= 4:
+            gb = max(2, int(round(per * cv["global_share"])))
+            res = _run_sa(obj, space, xs, gb, seed + k, chains, sa_options, bar)
+            hist.extend((n0 + int(e[0]), e[1]) for e in res.history)
+            gmsg = f"sa (seed {seed + k}, {obj.nfev - n0} evaluations): {res.message}; "
+            if obj.best[1] is not None:
+                xs = obj.best[1]
+        if obj.interrupt:
+            if obj.best[1] is not None:
+                v = obj.best[0]
+                ends.append(StartEnd(obj.best[1].copy(), v, Certificate(rtol=obj.rtol),
+                                     seed + k, obj.nfev - n0, gmsg + _INTERRUPTED))
+            break
+        obj.rtol = obj.atol = cv["rtol"]
+        obj.best = (-math.inf, None)
+        obj.reject_infeasible = False
+        out = _converge_local(obj, xs, per - (obj.nfev - n0), cv, hist)
+        if out is None:
+            ends.append(StartEnd(np.asarray(xs, float), math.nan,
+                                 Certificate(rtol=obj.rtol), seed + k, obj.nfev - n0,
+                                 gmsg + f"{cv['local']}: the start point failed"))
+        else:
+            x, v, cert, m = out
+            try:
+                pv = verify_power(obj, x)
+            except AccuracyError:
+                pv = math.nan
+            ends.append(StartEnd(np.asarray(x, float), pv if math.isfinite(pv) else v, cert,
+                                 seed + k, obj.nfev - n0, gmsg + f"{cv['local']}: {m}"))
+        if ckpt is not None and not obj.interrupt:
+            ckpt.entry["converge"] = {"starts": [e.as_dict() for e in ends],
+                                      "objective": obj.state(), "ngrad": obj.ngrad,
+                                      "history": [list(h) for h in hist]}
+            ckpt.write()
+        if obj.interrupt:
+            break
+    ok = [e for e in ends if math.isfinite(e.mean_crank_power)]
+    ok.sort(key=lambda e: -e.mean_crank_power)
+    ends = ok + [e for e in ends if not math.isfinite(e.mean_crank_power)]
+    msg = f"converge: {len(ends)} of {K} starts"
+    if ends:
+        msg += "; best start: " + ends[0].message
+    return ends, msg
+
+
+def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free",
+             method: str = DEFAULT_METHOD, *, seed: int = 0, max_evals: int = 5000, x0=None,
+             chains: int | None = None, threads: int | None = None, rtol: float | None = None,
+             atol: float | None = None, mode: str = "chainline", progress: bool | None = None,
+             sa_options=None, cycles: int = 4, checkpoint=None, checkpoint_every: float = 30.0,
+             resume: bool = False, ms_options=None, cv_options=None, max_ratio=None,
+             certify: bool = False) -> OptResult:
     """Maximize the mean crank power of the analysed cycle over the excitation (and ring).
 
     ``ring``: ``"free"`` (the paper's 45 variables), ``"circular"`` or a fixed
@@ -753,6 +630,20 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str =
     of continuing a different run.  Ctrl-C does not write a checkpoint: the last periodic
     one stays resumable.  Gradient-based methods and stages (``LD_*``, ``"multistart"``,
     ``"pipeline:...+LD_..."``) do not checkpoint: ``checkpoint`` with them is a ValueError.
+    Method ``"converge"`` checkpoints each finished start (its end point, the objective's
+    counters and the history); a resumed run continues with the next start, and the start that
+    was running when the run was killed is run again from its beginning, so the result equals an
+    uninterrupted run's.
+
+    ``cv_options``: settings of method ``"converge"`` (:data:`CONVERGE`; ``"converge:LD_MMA"``
+    chooses its gradient method).  A given ``rtol`` holds for all its stages.
+    ``max_ratio``: the largest ring ratio Dmax / Dmin (:attr:`Chainring.ratio`) allowed, for
+    ``ring="free"`` or ``"ellipse"``: an NLopt inequality constraint of the gradient methods
+    (LD_SLSQP, LD_MMA), a rejection (scored as failed, not simulated) of points beyond it for
+    annealing and the derivative-free methods; the result's ratio is within
+    :data:`chainopt.objective.RATIO_TOL` (relative) of it.  ``certify``: compute the
+    certificate's projected gradient of methods other than ``"converge"`` (one gradient at the
+    result, at most GRADIENT_RTOL, not counted in nfev) when the run has none there.
     """
     if not isinstance(rider, Rider):
         raise TypeError(f"rider must be a chainopt.Rider, got {type(rider).__name__}")
@@ -779,6 +670,10 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str =
         ms_alg = method.split(":", 1)[1] if ":" in method else "LD_SLSQP"
         V.choice("multistart method", ms_alg, NLOPT_GRADIENT)
         uses_grad = True
+    elif m == "converge":
+        cv = _cv_options(cv_options)
+        if ":" in method:
+            cv["local"] = V.choice("converge method", method.split(":", 1)[1], NLOPT_GRADIENT)
     elif ":" in method:
         raise ValueError(f"method {m!r} takes no ':' options, got {method!r}")
     if ms_options is not None and not isinstance(ms_options, dict):
@@ -788,6 +683,7 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str =
     if threads is not None:
         threads = V.integer("threads", threads, lo=1, hi=256)
     # the derivative-free tolerances, and those of the gradient-based methods and stages
+    rtol_given = rtol is not None
     if rtol is None:
         free_rtol, grad_rtol = DEFAULT_RTOL, GRADIENT_RTOL
     else:
@@ -798,6 +694,9 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str =
         free_atol = grad_atol = check_tolerances(RTOL_MAX, atol)[1]
     only_grad = m in NLOPT_GRADIENT or m == "multistart"
     rtol, atol = (grad_rtol, grad_atol) if only_grad else (free_rtol, free_atol)
+    if max_ratio is not None:
+        max_ratio = V.real("max_ratio", max_ratio, lo=1.0)
+    certify = V.boolean("certify", certify)
     V.choice("mode", mode, ("chainline", "paper"))
     cycles = V.integer("cycles", cycles, lo=1, hi=1000)
     if progress is not None:
@@ -812,10 +711,19 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str =
         raise TypeError(f"resume must be True or False, got {resume!r}")
     if resume and checkpoint is None:
         raise ValueError("resume=True needs checkpoint=<path of the checkpoint file>")
+    if m == "converge" and rtol_given:
+        cv["rtol"] = grad_rtol  # a given rtol holds for every stage
     if checkpoint is not None and uses_grad:
         raise ValueError(f"method {method!r} uses gradients, whose runs do not checkpoint: "
                          "pass checkpoint=None")
     space = DesignSpace(ring=ring)
+    if max_ratio is not None and not space.free_ring:
+        raise ValueError(f"max_ratio limits an optimized ring: pass ring='free' or 'ellipse', "
+                         f"not {ring!r}")
+    if max_ratio is not None and (method.endswith("LD_LBFGS") or (
+            m == "converge" and cv["local"] == "LD_LBFGS")):
+        raise ValueError("max_ratio needs a gradient method that takes constraints (LD_SLSQP "
+                         "or LD_MMA), not LD_LBFGS")
     x0 = space.circle_start() if x0 is None else space.check(x0, "x0")
     if sa_options and sa_options.get("vm") is not None and \
             np.shape(sa_options["vm"]) not in ((space.n,), ()):
@@ -823,12 +731,19 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str =
                          f"{np.shape(sa_options['vm'])}")
     threads = threads or os.cpu_count() or 1
     obj = Objective(rider, cadence_rpm, space, rtol=rtol, atol=atol, threads=threads, mode=mode,
-                    cycles=cycles)
+                    cycles=cycles, max_ratio=max_ratio)
+    if x0 is not None and not obj.feasible(x0):
+        raise ValueError(f"x0's ring has ratio {space.ring_ratio(x0):.4g}, beyond max_ratio = "
+                         f"{max_ratio:g}")
     ckpt = None
     try:
         if checkpoint is not None:
             settings = ck.optimize_settings(rider, cadence_rpm, ring, method, seed, max_evals, x0,
                                             chains, rtol, atol, mode, sa_options, cycles)
+            if m == "converge":
+                settings["cv_options"] = dict(cv)
+            if max_ratio is not None:
+                settings["max_ratio"] = max_ratio
             ckpt = ck.RunCheckpoint(checkpoint, settings, checkpoint_every, bool(resume), obj)
             done = ckpt.entry.get("done")
             if done is not None:
@@ -838,7 +753,11 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str =
                                int(done["nfev"]), int(done["nfail"]), done["message"],
                                bool(done["success"]), done["history"], method, seed, cadence_rpm,
                                float(ckpt.entry.get("wall_time", 0.0)),
-                               done.get("verified_power"))
+                               done.get("verified_power"),
+                               certificate=(Certificate.from_dict(done["certificate"])
+                                            if done.get("certificate") else None),
+                               starts=tuple(StartEnd.from_dict(e)
+                                            for e in done.get("starts", ())))
         if progress is None:
             progress = sys.stderr.isatty() or "ipykernel" in sys.modules
         bar = _Progress(max_evals, f"{method} {cadence_rpm:g} rpm", progress)
@@ -848,7 +767,17 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str =
             hist = []
             success, msg = False, ""
             after = ckpt.after_eval if ckpt is not None else None
-            if m == "sa":
+            ends = ()
+            if m == "converge":
+                ends, msg = _converge(obj, space, x0, max_evals, seed, chains, sa_options, bar,
+                                      cv, (free_rtol, free_atol), hist, ckpt)
+                interrupted = obj.interrupt
+                good = [e for e in ends if math.isfinite(e.mean_crank_power)]
+                success = bool(good) and good[0].certificate.converged
+                if good:
+                    obj.best = (good[0].mean_crank_power, good[0].x)
+                obj.rtol = obj.atol = cv["rtol"]
+            elif m == "sa":
                 res = _run_sa(obj, space, x0, max_evals, seed, chains, sa_options, bar, ckpt)
                 msg, success = res.message, res.converged
                 hist = res.history
@@ -914,7 +843,8 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str =
                                                              else f" ({msg})"))
             raise OptimizationError(f"every one of the {obj.nfev} evaluations failed (each "
                                     "simulation of a design failed; see chainopt.simulate for why)")
-        verified = verify_power(obj, xbest)
+        verified = ends[0].mean_crank_power if ends else verify_power(obj, xbest)
+        cert = _final_certificate(obj, xbest, ends, certify, cv if m == "converge" else None)
         if ckpt is not None:
             wall = ckpt.wall0 + time.perf_counter() - ckpt.t0
             if not interrupted:
@@ -923,7 +853,9 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str =
                                        "nfail": obj.nfail, "message": msg,
                                        "success": bool(success), "history": h,
                                        "verified_power": verified,
-                                       "ninaccurate": obj.ninaccurate}}
+                                       "ninaccurate": obj.ninaccurate,
+                                       "certificate": cert.as_dict(),
+                                       "starts": [e.as_dict() for e in ends]}}
                 ckpt.write()
                 wall = ckpt.entry["wall_time"]
         grad_cost = math.nan
@@ -931,14 +863,46 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free", method: str =
             grad_cost = float(np.median(obj.grad_times)) / obj.sim_time(xbest)
         return _result(obj, space, xbest, fbest, obj.nfev, obj.nfail, msg, success, hist, method,
                        seed, cadence_rpm, wall, verified, ngrad=obj.ngrad, grad_cost=grad_cost,
-                       trace=np.array(obj.trace, float).reshape(-1, 4))
+                       trace=np.array(obj.trace, float).reshape(-1, 4), certificate=cert,
+                       starts=tuple(ends))
 
     finally:
         if ckpt is not None:
             ckpt.close()  # the checkpoint file's lock
 
+def _final_certificate(obj, xbest, ends, certify, cv) -> Certificate:
+    """The result's certificate: method "converge": the best start's, with how many starts
+    agree; other methods: from a gradient at the best point when the run computed one there
+    (or, with ``certify``, one computed now at the gradient tolerance, not counted in nfev),
+    else without a projected gradient."""
+    if ends:
+        best = ends[0].mean_crank_power
+        agree = sum(1 for e in ends if math.isfinite(e.mean_crank_power)
+                    and e.mean_crank_power >= best - AGREE_TOL * abs(best))
+        c = ends[0].certificate
+        return Certificate(c.projected_gradient, c.active_bounds, c.last_gain, c.rounds,
+                           c.converged, c.rtol, agree, cv["starts"] if cv else len(ends))
+    lg = obj.last_grad
+    if lg is not None and np.array_equal(lg[0], xbest):
+        c = _certify(obj, xbest, lg[1], lg[2])
+    elif certify:
+        save = (obj.rtol, obj.atol, obj.limit, obj.nfev, obj.nfail, obj.ngrad, obj.best)
+        obj.rtol, obj.atol, obj.limit = min(obj.rtol, GRADIENT_RTOL), min(obj.atol,
+                                                                          GRADIENT_RTOL), None
+        try:
+            v, g = obj.value_and_grad(xbest)
+            c = _certify(obj, xbest, v, g if v != FAILED else None)
+        finally:
+            (obj.rtol, obj.atol, obj.limit, obj.nfev, obj.nfail, obj.ngrad, obj.best) = save
+    else:
+        c = Certificate(rtol=obj.rtol)
+    return Certificate(c.projected_gradient, c.active_bounds, c.last_gain, c.rounds,
+                       c.converged, c.rtol, 1, 1)
+
+
 def _result(obj, space, xbest, fbest, nfev, nfail, msg, success, hist, method, seed, cadence_rpm,
-            wall, verified=None, ngrad=0, grad_cost=math.nan, trace=None) -> OptResult:
+            wall, verified=None, ngrad=0, grad_cost=math.nan, trace=None, certificate=None,
+            starts=()) -> OptResult:
     exc, best_ring = space.decode(np.clip(xbest, space.lower, space.upper))
     h = np.array(hist if len(hist) else [(nfev, fbest)], float).reshape(-1, 2)
     if verified is None:
@@ -958,27 +922,6 @@ def _result(obj, space, xbest, fbest, nfev, nfail, msg, success, hist, method, s
                      history=h, method=method, seed=seed, cadence_rpm=cadence_rpm,
                      wall_time=wall, space=space, objective_power=fbest,
                      interrupted=_INTERRUPTED in msg, ngrad=ngrad, grad_cost=grad_cost,
-                     trace=trace, ninaccurate=obj.ninaccurate)
-
-
-def verify_power(obj: "Objective", x) -> float:
-    """Mean crank power of design ``x`` re-simulated at rtol = atol = min(obj.rtol / 10, 1e-6)
-    (nan if that simulation fails).  Raises :class:`chainopt.AccuracyError` if even that
-    simulation's energy balance does not close to :data:`ENERGY_RESIDUAL_MAX`: its power would
-    mislead."""
-    rt = min(obj.rtol / 10.0, 1e-6)
-    space = obj.space
-    rings = (obj._shared_ring if obj._shared_ring is not None
-             else np.array([space.ring_params(x)]))
-    p, st, resid = _core.simulate_batch(obj.rider.core, rings,
-                                        np.array([space.exc_vector(x)]), obj.cadence_rpm,
-                                        threads=1, cycles=obj.cycles, mode=obj.mode, rtol=rt,
-                                        atol=rt, residual=True)
-    if st[0] != 0:
-        return math.nan
-    if not resid[0] <= ENERGY_RESIDUAL_MAX:
-        raise AccuracyError(f"the best point re-simulated at rtol = {rt:g} gives "
-                            f"{float(p[0]):.2f} W, but its energy balance closes only to "
-                            f"{resid[0]:.2e} of the crank work (ENERGY_RESIDUAL_MAX = "
-                            f"{ENERGY_RESIDUAL_MAX:g}): the result cannot be trusted")
-    return float(p[0])
+                     trace=trace, ninaccurate=obj.ninaccurate,
+                     certificate=certificate if certificate is not None else Certificate(),
+                     starts=tuple(starts), max_ratio=obj.max_ratio)
