@@ -240,6 +240,19 @@ def _print_convergence_note(st) -> None:
         print("  " + textwrap.fill(note, 96, subsequent_indent="  "))
 
 
+def _cycles_arg(text: str):
+    """--cycles: 'steady' or a positive count."""
+    if text == "steady":
+        return text
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be 'steady' or a count, got {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {n}")
+    return n
+
+
 def _rider_from_args(args):
     from .rider import Rider
 
@@ -328,12 +341,14 @@ def cmd_simulate(args) -> int:
     rider = _rider_from_args(args)
     exc, ring = _design_from_args(args)
     res = simulate(rider, ring, exc, cadence_rpm=args.cadence, cycles=args.cycles,
+                   legs="auto" if args.cycles == "steady" else "both",
                    samples_per_cycle=args.samples, rtol=args.rtol, atol=args.rtol)
     pm = res.power_meter()
     c = res.cycle()
     q = res.joint_angles_deg[c, 0]
     out = {"ring": _ring_json(ring, args.cadence, "chainline"), "cadence_rpm": args.cadence,
-           "cycles": args.cycles, "rider": rider.name,
+           "cycles": res.cycles, "legs_integrated": res.stats["legs_integrated"],
+           "rider": rider.name,
            "mean_crank_power_W": res.mean_crank_power,
            "leg_mean_power_W": [float(v) for v in res.leg_mean_power],
            "power_meter": pm, "energy_relative_residual": res.energy.relative_residual,
@@ -373,7 +388,7 @@ def cmd_simulate(args) -> int:
     if args.json:
         print(json.dumps(out, indent=1))
         return 0
-    print(f"{ring.name} at {args.cadence:g} rpm, rider {rider.name}, {args.cycles} cycles "
+    print(f"{ring.name} at {args.cadence:g} rpm, rider {rider.name}, {res.cycles} cycles "
           "(the last analysed):")
     print(f"  mean crank power          {res.mean_crank_power:8.1f} W (right {res.leg_mean_power[0]:.1f}"
           f", left {res.leg_mean_power[1]:.1f})")
@@ -724,7 +739,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="use the excitation (and ring) of a `chainopt optimize` result.json")
     sm.add_argument("--arm", choices=("free", "circular"), default="free",
                     help="which optimum of --from-result (default: %(default)s)")
-    sm.add_argument("--cycles", type=int, default=4, help="revolutions (default: %(default)s)")
+    sm.add_argument("--cycles", type=_cycles_arg, default="steady",
+                    help="revolutions, or 'steady': until the power settles, at most 4, one leg "
+                         "where the symmetry holds (default: %(default)s; 4: the paper's path "
+                         "with both legs)")
     sm.add_argument("--samples", type=int, default=360,
                     help="samples per revolution (default: %(default)s)")
     sm.add_argument("--rtol", type=float, default=1e-5,

@@ -1,5 +1,5 @@
 """The objective of the optimizations: the mean crank power of design vectors (one C call per point
-or batch), its gradient by CVODES forward sensitivities, the re-simulation of a result at a
+or batch), its gradient by the CVODES adjoint, the re-simulation of a result at a
 tighter tolerance, and the CVODE tolerances the optimizers use.
 
 :class:`Objective` is what every optimizer of :mod:`chainopt.optimize` calls: it counts
@@ -26,7 +26,7 @@ from . import _core
 from . import _validate as V
 from .design import N_EXC, DesignSpace
 from .errors import AccuracyError, ChainoptError, ChainoptWarning
-from .simulate import ENERGY_RESIDUAL_MAX, EnergyAccount, check_tolerances
+from .simulate import DEFAULT_CYCLES, ENERGY_RESIDUAL_MAX, EnergyAccount, check_tolerances
 from .rider import Rider
 
 #: score of a point whose simulation failed [W]
@@ -36,6 +36,22 @@ _INTERRUPTED = "interrupted (Ctrl-C): best point so far"
 DEFAULT_RTOL = 1e-5
 #: CVODE rtol = atol of gradient-based methods (and of :func:`gradient`) unless given
 GRADIENT_RTOL = 1e-6
+
+
+def path_kwargs(cycles) -> dict:
+    """The C core's keywords of an integration path: ``"steady"`` (the default path: steady
+    revolutions of one leg where the symmetry holds, the C defaults; docs/model.md,
+    "Integration") or a number of revolutions of both legs (4: the paper's path)."""
+    if cycles == "steady":
+        return {"cycles": 0}
+    return {"cycles": int(cycles), "one_leg": 0}
+
+
+def check_cycles(cycles):
+    """``cycles`` as "steady" or an int in [1, 1000], or ValueError/TypeError."""
+    if isinstance(cycles, str):
+        return V.choice("cycles", cycles, ("steady",))
+    return V.integer("cycles", cycles, lo=1, hi=1000)
 #: CVODE step limit per leg of the optimizers' gradient evaluations: ~15 times the steps of a
 #: normal one at GRADIENT_RTOL (~1200 per leg), so that a design whose dynamics turn very stiff
 #: fails in seconds instead of integrating 45 sensitivities over 200 000 tiny steps
@@ -128,14 +144,16 @@ class Objective:
     value."""
 
     def __init__(self, rider: Rider, cadence_rpm: float, space: DesignSpace, *, rtol=1e-5,
-                 atol=1e-5, cycles=4, mode="chainline", threads=None, max_ratio=None):
+                 atol=1e-5, cycles=DEFAULT_CYCLES, mode="chainline", threads=None,
+                 max_ratio=None):
         self.rider, self.space = rider, space
         self.max_ratio = None if max_ratio is None or not space.free_ring else float(max_ratio)
         self.reject_infeasible = True
         #: (x, power, gradient) of the last successful gradient evaluation
         self.last_grad = None
         self.cadence_rpm, self.rtol, self.atol, self.cycles, self.mode = (
-            cadence_rpm, rtol, atol, cycles, mode)
+            cadence_rpm, rtol, atol, check_cycles(cycles), mode)
+        self._path = path_kwargs(self.cycles)
         self.threads = threads or os.cpu_count() or 1
         fixed = None if space.free_ring else space.fixed_ring()
         if fixed is not None:
@@ -262,7 +280,7 @@ class Objective:
         rings = self._rings(X)
         excs = np.array([self.space.exc_vector(x) for x in X])
         p, st, resid = _core.simulate_batch(self.rider.core, rings, excs, self.cadence_rpm,
-                                            threads=self.threads, cycles=self.cycles,
+                                            threads=self.threads, **self._path,
                                             mode=self.mode, rtol=self.rtol, atol=self.atol,
                                             residual=True)
         # a point whose energy balance does not close is not trusted: an optimizer would
@@ -279,8 +297,8 @@ class Objective:
     def value_and_grad(self, x) -> tuple[float, np.ndarray]:
         """Mean crank power [W] of design vector x and its gradient dP/dx [W per unit of each
         design variable: per unit A, per cycle fraction of mu and sigma, per unit n, per unit
-        relative scale a and b, per unit ring exponent, per degree of phi] by CVODES forward
-        sensitivities (:func:`gradient`).  A failed simulation returns (FAILED, zeros)."""
+        relative scale a and b, per unit ring exponent, per degree of phi] by the CVODES
+        adjoint (:func:`gradient`).  A failed simulation returns (FAILED, zeros)."""
         x = np.asarray(x, float)
         self._admit(1)
         t = time.perf_counter()
@@ -316,7 +334,7 @@ class Objective:
         for _ in range(repeat):
             t = time.perf_counter()
             _core.simulate_batch(self.rider.core, rings, np.array([exc]),
-                                 self.cadence_rpm, threads=1, cycles=self.cycles, mode=self.mode,
+                                 self.cadence_rpm, threads=1, **self._path, mode=self.mode,
                                  rtol=self.rtol, atol=self.atol)
             ts.append(time.perf_counter() - t)
         return float(np.median(ts))
@@ -332,7 +350,8 @@ def _gradient(rider, space, cadence_rpm, x, *, rtol, atol, cycles, mode, threads
         raw, perimeter = (a, b, n1, n2, math.radians(phi_deg)), space.teeth * space.pitch
     else:
         raw, perimeter = space.fixed_ring().params, 0.0
-    info, g = _core.simulate_grad(rider.core, raw, exc, cadence_rpm, cycles=cycles, mode=mode,
+    info, g = _core.simulate_grad(rider.core, raw, exc, cadence_rpm, **path_kwargs(cycles),
+                                  mode=mode,
                                   rtol=rtol, atol=atol, perimeter=perimeter,
                                   ring_grad=space.free_ring, threads=threads,
                                   max_steps=max_steps)
@@ -346,19 +365,22 @@ def _gradient(rider, space, cadence_rpm, x, *, rtol, atol, cycles, mode, threads
 
 
 def gradient(rider: Rider, cadence_rpm: float, x, ring="free", *, rtol: float = GRADIENT_RTOL,
-             atol: float | None = None, cycles: int = 4, mode: str = "chainline",
+             atol: float | None = None, cycles=DEFAULT_CYCLES, mode: str = "chainline",
              threads: int = 2, max_steps: int = 200000) -> tuple[float, np.ndarray]:
     """Mean crank power [W] of design vector ``x`` (:class:`chainopt.design.DesignSpace` of
     ``ring``: ``"free"``, ``"circular"`` or a fixed :class:`Chainring`) and its gradient
     dP/dx (same layout as x) [W per unit of each variable; per degree for ``ring.phi_deg``].
 
-    The gradient comes from CVODES forward sensitivities of the simulation (one integration of
-    the 40 or 45 sensitivity systems with the state); through the design mapping it includes the
-    perimeter normalization of free rings (only a/b matters: a dP/da + b dP/db = 0) and the
-    wrap of mu into [0, 1).  ``rtol``/``atol``: CVODE tolerances (atol defaults to rtol); the
-    gradient agrees with central differences of tightly integrated powers to 5e-5 of its norm
-    (worst component) at rtol 1e-9 and to 4e-4 at the default 1e-6
-    (``tests/test_sensitivity.py``).  ``threads``: 1 or 2 (the legs in parallel).
+    The gradient comes from the CVODES adjoint of the simulation (one backward pass for all 40
+    or 45 parameters; ``_core.simulate_grad(method="forward")`` gives forward sensitivities,
+    the cross-check); through the design mapping it includes the perimeter normalization of
+    free rings (only a/b matters: a dP/da + b dP/db = 0) and the wrap of mu into [0, 1).
+    ``rtol``/``atol``: CVODE tolerances (atol defaults to rtol); the gradient agrees with
+    central differences of tightly integrated powers to 4.4e-5 of its norm (worst component)
+    at rtol 1e-9 and to 4.0e-4 at the default 1e-6 (``tests/test_sensitivity.py``,
+    ``tests/test_adjoint.py``).  ``cycles``: "steady" (the default path) or a number of
+    revolutions of both legs (4: the paper's path).  ``threads``: 1 or 2 (the legs in
+    parallel).
     ``max_steps``: CVODE step limit per leg.  Raises ``chainopt._core.IntegrationError`` if the
     simulation fails.
     """
@@ -366,7 +388,7 @@ def gradient(rider: Rider, cadence_rpm: float, x, ring="free", *, rtol: float = 
         raise TypeError(f"rider must be a chainopt.Rider, got {type(rider).__name__}")
     cadence_rpm = V.real("cadence_rpm", cadence_rpm, lo=0, lo_open=True, hi=400.0)
     rtol, atol = check_tolerances(rtol, rtol if atol is None else atol)
-    cycles = V.integer("cycles", cycles, lo=1, hi=1000)
+    cycles = check_cycles(cycles)
     threads = V.integer("threads", threads, lo=1, hi=2)
     max_steps = V.integer("max_steps", max_steps, lo=10)
     space = DesignSpace(ring=ring)
@@ -392,7 +414,7 @@ def verify_power(obj: "Objective", x) -> float:
              else np.array([space.ring_params(x)]))
     p, st, resid = _core.simulate_batch(obj.rider.core, rings,
                                         np.array([space.exc_vector(x)]), obj.cadence_rpm,
-                                        threads=1, cycles=obj.cycles, mode=obj.mode, rtol=rt,
+                                        threads=1, **obj._path, mode=obj.mode, rtol=rt,
                                         atol=rt, residual=True)
     if st[0] != 0:
         return math.nan

@@ -69,7 +69,8 @@ from .rider import Rider
 from .objective import (CONVERGE_RTOL, DEFAULT_RTOL, FAILED, GRADIENT_MAX_STEPS,  # noqa: F401
                         GRADIENT_RTOL, RATIO_TOL, _INTERRUPTED, Objective, _BudgetSpent,
                         _gradient, _guarded, _Interrupted, _sigint_stops, _stop_message,
-                        gradient, projected_gradient, verify_power)
+                        check_cycles, gradient, path_kwargs, projected_gradient,
+                        verify_power)
 from ._nlopt import (MULTISTART, NLOPT_GLOBAL, NLOPT_GRADIENT, NLOPT_LOCAL,  # noqa: F401
                      _multistart, _nlopt_grad_run, _nlopt_run, ratio_constraint)
 
@@ -570,7 +571,7 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free",
              method: str = DEFAULT_METHOD, *, seed: int = 0, max_evals: int = 5000, x0=None,
              chains: int | None = None, threads: int | None = None, rtol: float | None = None,
              atol: float | None = None, mode: str = "chainline", progress: bool | None = None,
-             sa_options=None, cycles: int = 4, checkpoint=None, checkpoint_every: float = 30.0,
+             sa_options=None, cycles="steady", checkpoint=None, checkpoint_every: float = 30.0,
              resume: bool = False, ms_options=None, cv_options=None, max_ratio=None,
              certify: bool = False) -> OptResult:
     """Maximize the mean crank power of the analysed cycle over the excitation (and ring).
@@ -698,7 +699,7 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free",
         max_ratio = V.real("max_ratio", max_ratio, lo=1.0)
     certify = V.boolean("certify", certify)
     V.choice("mode", mode, ("chainline", "paper"))
-    cycles = V.integer("cycles", cycles, lo=1, hi=1000)
+    cycles = check_cycles(cycles)
     if progress is not None:
         V.boolean("progress", progress)
     _check_sa_options(sa_options)
