@@ -1,13 +1,16 @@
-"""Benchmark: the gradient of the mean crank power by CVODES forward sensitivities against one
-simulation, and gradient-based optimization against simulated annealing at 90 rpm (free ring,
-45 variables, from the default excitation on the circular ring).  Prints medians; no assertions.
+"""Benchmark: the gradient of the mean crank power (the CVODES adjoint, and forward
+sensitivities, on the paper's path and on the default one) against one simulation, and
+gradient-based optimization against simulated annealing at 90 rpm (free ring, 45 variables,
+from the default excitation on the circular ring).  Prints medians; no assertions.
 
     python bench/bench_gradient.py [--repeat R] [--sa-evals N] [--grad-evals N] [--starts K]
                                    [--methods M1,M2,...] [--seed S] [--fd-study]
 
-Part 1: wall time of one simulation and of one gradient evaluation (simulation + 45
-sensitivities) on the default design and on the paper's 90-rpm ring, one thread (and the
-gradient with its two legs on two threads); the ratio is the gradient's cost in simulations.
+Part 1: side by side in one run, one thread, on the default design and on the paper's 90-rpm
+ring: today's path (4 revolutions of both legs, forward sensitivities), the paper's path with
+the adjoint, and the new one (the default path, the adjoint); each gradient's wall time, its
+cost in simulations of the same path, and its speed-up over today's; then
+``chainopt.gradient`` with the legs on two threads.
 
 Part 2: simulated annealing (``method="sa"``, ``--sa-evals`` evaluations at the default
 tolerance 1e-5), its best design re-simulated at rtol 1e-8 (the reference power P_SA: the best
@@ -21,6 +24,7 @@ differences at rtol 1e-10 with steps 3e-3, 1e-3, 3e-4 and 1e-4 of each variable'
 the sensitivity gradient at 1e-9, for a few components (slow: ~100 simulations at 1e-10).
 """
 import argparse
+import math
 import os
 import statistics
 import time
@@ -62,19 +66,40 @@ def timed(fn, repeat):
     return statistics.median(walls)
 
 
+def _grad_core(rider, space, x, rt, method, path, threads=1):
+    """One gradient by _core.simulate_grad on a path: 'paper' (4 revolutions, both legs) or
+    'default' (the C defaults: steady revolutions, one leg where the symmetry holds)."""
+    a, b, n1, n2, phi = space.ring5(x)
+    kw = dict(cycles=4, one_leg=0) if path == "paper" else {}
+    return _core.simulate_grad(rider.core, (a, b, n1, n2, math.radians(phi)),
+                               space.exc_vector(x), RPM, rtol=rt, atol=rt,
+                               perimeter=space.teeth * space.pitch, ring_grad=True,
+                               threads=threads, method=method, **kw)
+
+
 def part_timing(rider, space, repeat):
-    print(f"1. one simulation vs one gradient evaluation (90 rpm, 4 cycles, 45 variables), "
-          f"median of {repeat}")
+    print(f"1. one simulation vs one gradient evaluation (90 rpm, 45 variables), median of "
+          f"{repeat}, one thread: today's path (4 revolutions of both legs, forward "
+          f"sensitivities) beside the new one (the default path, the adjoint)")
     for name, x in designs(space).items():
-        ts = {rt: timed(lambda: sim_power(rider, space, x, rt), repeat)
-              for rt in (DEFAULT_RTOL, GRADIENT_RTOL)}
         for rt in (DEFAULT_RTOL, GRADIENT_RTOL):
-            tg1 = timed(lambda: gradient(rider, RPM, x, rtol=rt, threads=1), repeat)
-            tg2 = timed(lambda: gradient(rider, RPM, x, rtol=rt, threads=2), repeat)
-            sim = ts.get(rt) or timed(lambda: sim_power(rider, space, x, rt), repeat)
-            print(f"  {name:20s} rtol {rt:5.0e}: simulation {1e3 * sim:7.1f} ms; gradient "
-                  f"{1e3 * tg1:7.1f} ms on 1 thread = {tg1 / sim:5.1f} simulations "
-                  f"({1e3 * tg2:7.1f} ms with the legs on 2 threads)")
+            cells = []
+            for label, path, method in (("today: paper path, forward", "paper", "forward"),
+                                        ("paper path, adjoint", "paper", "adjoint"),
+                                        ("new: default path, adjoint", "default", "adjoint")):
+                kw = dict(cycles=4, one_leg=0) if path == "paper" else {}
+                sim = timed(lambda: _core.simulate(rider.core, space.ring_params(x),
+                                                   space.exc_vector(x), RPM, rtol=rt, atol=rt,
+                                                   samples_per_cycle=0, **kw), repeat)
+                tg = timed(lambda: _grad_core(rider, space, x, rt, method, path), repeat)
+                cells.append((label, sim, tg))
+            today = cells[0][2]
+            print(f"  {name:20s} rtol {rt:5.0e}: " + "; ".join(
+                f"{label} {1e3 * tg:7.1f} ms = {tg / sim:4.1f} of its simulations "
+                f"({today / tg:4.1f}x today)" for label, sim, tg in cells))
+        tg2 = timed(lambda: gradient(rider, RPM, x, rtol=GRADIENT_RTOL, threads=2), repeat)
+        print(f"  {name:20s} chainopt.gradient at rtol {GRADIENT_RTOL:g}, two threads: "
+              f"{1e3 * tg2:7.1f} ms")
     print("  (central differences would cost 90 simulations, forward differences 45)")
 
 
