@@ -90,7 +90,9 @@ def _ctrl_c_after(seconds):
 def test_ctrl_c_returns_the_best_point(rider, sigint_raises, method):
     """Ctrl-C while the method runs: no traceback, no exception, the best point so far
     (re-simulated), the message and ``interrupted`` say so; a pipeline skips its later stage."""
-    budget = 60 if method in GRADIENT or method.endswith("LD_SLSQP") else 3000
+    # budgets that no method spends within the 1 s before Ctrl-C (60 gradient evaluations took
+    # about 1 s on an unloaded machine)
+    budget = 1000 if method in GRADIENT or method.endswith("LD_SLSQP") else 3000
     timer = _ctrl_c_after(1.0)
     try:
         r = chainopt.optimize(rider, 90, ring="circular", method=method, max_evals=budget,
@@ -104,7 +106,14 @@ def test_ctrl_c_returns_the_best_point(rider, sigint_raises, method):
     assert r.interrupted and "interrupted (Ctrl-C)" in r.message, r.message
     assert r.nfev < budget
     assert math.isfinite(r.mean_crank_power) and r.x is not None
-    assert r.objective_power >= max(h for _, h in r.history)  # the best evaluated point
+    if method == "converge":
+        # the best start's end, re-simulated at the verification tolerance; the history mixes
+        # the annealing's values (rtol 1e-5) with the gradient stage's (1e-7): a value at 1e-5 is
+        # within 1e-4 of a 1e-9 reference (bench/bench_tolerance.py), 10x that here
+        assert r.objective_power == r.starts[0].mean_crank_power
+        assert r.objective_power >= max(h for _, h in r.history) * (1 - 1e-3)
+    else:
+        assert r.objective_power >= max(h for _, h in r.history)  # the best evaluated point
     # Ctrl-C handling is undone: the next Ctrl-C raises as usual
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
