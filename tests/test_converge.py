@@ -142,6 +142,36 @@ def test_certificate_against_finite_differences(rider):
 
 
 # ------------------------------------------------------------------------------ ellipse
+def test_recenter_keeps_the_design_and_frees_periodic_bounds():
+    """mu held at -0.25 (or 1.25) is the same burst as 0.75 (0.25): recentring wraps it into
+    [0, 1) and scales (a, b) to geometric mean 1; the excitation the core sees is the same to
+    the bit and the normalized ring to rounding."""
+    from chainopt.optimize import _rescaled
+
+    space = DesignSpace(ring="free")
+    x = space.circle_start()
+    x[1], x[5], x[9] = -0.25, 1.25, 1.1
+    x[N_EXC:N_EXC + 5] = (1.6, 0.8, 1.5, 1.2, 100.0)
+    xr = space.recenter(x)
+    mu = xr[1:N_EXC:4]
+    assert np.all((mu >= 0) & (mu < 1)) and xr[1] == 0.75 and xr[5] == 0.25
+    assert np.array_equal(space.exc_vector(xr), space.exc_vector(x))
+    assert math.sqrt(xr[N_EXC] * xr[N_EXC + 1]) == pytest.approx(1.0, rel=1e-14)
+    np.testing.assert_allclose(space.ring_params(xr), space.ring_params(x), rtol=1e-13)
+    # the gradient: dP/dmu unchanged, dP/da and dP/db scaled by s = sqrt(a b)
+    g = np.arange(space.n, dtype=float) + 1.0
+
+    class _O:
+        pass
+    o = _O()
+    o.space = space
+    xr2, g2 = _rescaled(o, x, 0.0, g)
+    assert np.array_equal(xr2, xr)
+    s_ = math.sqrt(1.6 * 0.8)
+    np.testing.assert_allclose(g2[N_EXC:N_EXC + 2], g[N_EXC:N_EXC + 2] * s_, rtol=1e-15)
+    assert np.array_equal(g2[:N_EXC], g[:N_EXC])
+
+
 def test_ellipse_design_space_and_gradient(rider):
     el, free = DesignSpace("ellipse"), DesignSpace("free")
     assert el.n == N_EXC + 3 and el.names[N_EXC:] == ("ring.a", "ring.b", "ring.phi_deg")

@@ -9,6 +9,7 @@ import chainopt
 from chainopt import Chainring, paper_optimum, rings, simulate
 
 import golden
+from chainopt.simulate import STEADY_CYCLES
 
 
 @pytest.fixture(scope="module")
@@ -51,7 +52,11 @@ def test_steady_cycles_settle_and_agree(rider, rpm):
     ref = simulate(rider, ring, cadence_rpm=rpm, cycles=6, rtol=1e-9, atol=1e-9,
                    record=False, legs="auto").mean_crank_power
     r = simulate(rider, ring, cadence_rpm=rpm, cycles="steady", legs="auto", record=False)
-    assert 2 <= r.cycles <= 8 and all(r.stats["steady"])
+    cmin, cmax, _ = STEADY_CYCLES
+    assert cmin <= r.cycles <= cmax
+    # a run that has not settled by the most revolutions says so and is the paper's path (the
+    # R&N ring at 90 rpm: measured unsettled after 4 at rtol 1e-5)
+    assert all(r.stats["steady"]) or r.cycles == cmax
     assert r.mean_crank_power == pytest.approx(ref, rel=5e-4)
     rec = simulate(rider, ring, cadence_rpm=rpm, cycles="steady", legs="auto",
                    samples_per_cycle=20)

@@ -6,7 +6,8 @@ The fuzzing runs in a child process, so a crash (segfault, abort) is reported as
 with the seed and the input that caused it instead of taking the test runner down.  Every
 input that is rejected must raise TypeError or ValueError (or a subclass; IndexError for an
 index out of range, KeyError for a missing model-spec key, MemoryError for an allocation the
-machine cannot make, chainopt's IntegrationError for a simulation that fails, or the exception
+machine cannot make, one of chainopt's errors (``chainopt.ChainoptError``: ModelError for a
+model that cannot be posed, IntegrationError for a simulation that fails), or the exception
 a hostile input object raised itself); anything else (SystemError, OverflowError, ...) is a
 failure.
 
@@ -679,7 +680,10 @@ def _worker(seed: int, seconds: float, status_path: str | None, single: int | No
                 raise AssertionError("Model() returned a non-Model")
         except Exception as e:  # noqa: BLE001 - classify every outcome
             outcome = type(e).__name__
-            if outcome not in ACCEPTED or not str(e):
+            # chainopt's own errors (ModelError is a ValueError, IntegrationError a
+            # RuntimeError) count by their family; any other class by its name
+            accepted = outcome in ACCEPTED or isinstance(e, chainopt.ChainoptError)
+            if not accepted or not str(e):
                 bad.append({"case": i, "input": desc, "error": f"{outcome}: {e}"})
         counts[(base, outcome)] += 1
         for k in ks or ["(no argument)"]:

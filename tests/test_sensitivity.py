@@ -204,7 +204,10 @@ def test_power_of_the_gradient_run_is_the_simulated_power(rider, sens):
         x = design(kind)
         info, _ = _core.simulate(rider.core, SPACE.ring_params(x), SPACE.exc_vector(x), RPM,
                                  rtol=SENS_RTOL, atol=SENS_RTOL, samples_per_cycle=0)
-        assert sens[kind][0] == pytest.approx(sum(info["mean_power"]), rel=1e-7)
+        # two integrations at rtol 1e-9 (the adjoint's forward pass takes its own steps):
+        # against rtol 1e-11, the circle's power was off by 4.0e-8 (simulate) and 7.4e-8 (the
+        # adjoint run); ten times the larger, rounded up
+        assert sens[kind][0] == pytest.approx(sum(info["mean_power"]), rel=1e-6)
 
 
 def test_fixed_ring_gradient_and_objective(rider):

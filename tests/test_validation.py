@@ -79,7 +79,7 @@ CASES = [
     (TYPE, opt(seed=1.5), TypeError, ["seed", "integer", "1.5"]),
     (RANGE, opt(max_evals=0), ValueError, ["max_evals", ">= 1", "0"]),
     (TYPE, opt(max_evals=None), TypeError, ["max_evals", "integer", "None"]),
-    (CHOICE, opt(ring="square"), ValueError, ["ring", "'free', 'circular'", "'square'"]),
+    (CHOICE, opt(ring="square"), ValueError, ["ring", "'free', 'ellipse', 'circular'", "'square'"]),
     (TYPE, opt(ring=3), TypeError, ["ring", "Chainring", "3"]),
     (CHOICE, opt(method="annealing"), ValueError, ["method", "'sa'", "'annealing'"]),
     (TYPE, opt(method=3), TypeError, ["method", "str", "3"]),

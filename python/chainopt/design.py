@@ -129,6 +129,17 @@ class DesignSpace:
             x = np.clip(x, self.lower, self.upper)
         return x
 
+    def recenter(self, x) -> np.ndarray:
+        """The same design away from bounds that are not limits: each mu wrapped into [0, 1)
+        (the excitation is periodic in mu, :meth:`exc_vector`), so that a burst centre held at
+        -0.25 or 1.25 can move on, and (a, b) at geometric mean 1 (:meth:`rescale_ring`).  The
+        power and its gradient are the same at both points (dP/da scales by the factor, see
+        :func:`chainopt.optimize`)."""
+        x = np.array(x, float)
+        mu = np.arange(len(GROUPS)) * 4 + 1
+        x[mu] = np.mod(x[mu], 1.0)
+        return self.rescale_ring(x)
+
     def fixed_ring(self) -> Chainring | None:
         """The ring when it is not optimized (None for a free ring)."""
         if self.free_ring:

@@ -398,19 +398,23 @@ def _value_grad_at(obj, x):
 
 
 def _rescaled(obj, x, v, g):
-    """x with the ring's (a, b) at geometric mean 1 (the same ring), and its gradient: with
-    a' = a / s, dP/da' = s dP/da (derived: P depends on a/b only)."""
+    """x recentred (:meth:`DesignSpace.recenter`: mu wrapped into [0, 1), the ring's (a, b)
+    at geometric mean 1; the same design) and its gradient: mu's shift leaves dP/dmu as it is
+    (P is periodic in mu); with a' = a / s, dP/da' = s dP/da (derived: P depends on a/b
+    only)."""
     space = obj.space
-    if not space.free_ring or g is None:
-        return x, g
-    from .design import N_EXC
-
-    s_ = math.sqrt(x[N_EXC] * x[N_EXC + 1])
-    xr = space.rescale_ring(x)
-    if not np.allclose(xr[N_EXC:N_EXC + 2] * s_, x[N_EXC:N_EXC + 2], rtol=1e-12):
-        return x, g  # clipped: not the same ring; keep x as it is
+    xr = space.recenter(x)
+    if g is None:
+        return xr, g
     g = np.array(g, float)
-    g[N_EXC:N_EXC + 2] *= s_
+    if space.free_ring:
+        from .design import N_EXC
+
+        s_ = math.sqrt(x[N_EXC] * x[N_EXC + 1])
+        if not np.allclose(xr[N_EXC:N_EXC + 2] * s_, x[N_EXC:N_EXC + 2], rtol=1e-12):
+            xr[N_EXC:N_EXC + 2] = x[N_EXC:N_EXC + 2]  # clipped: keep (a, b) as they were
+        else:
+            g[N_EXC:N_EXC + 2] *= s_
     return xr, g
 
 
