@@ -38,13 +38,15 @@ DEFAULT_RTOL = 1e-5
 GRADIENT_RTOL = 1e-6
 
 
-def path_kwargs(cycles) -> dict:
+def path_kwargs(cycles, one_leg: bool = False) -> dict:
     """The C core's keywords of an integration path: ``"steady"`` (the default path: steady
     revolutions of one leg where the symmetry holds, the C defaults; docs/model.md,
-    "Integration") or a number of revolutions of both legs (4: the paper's path)."""
+    "Integration") or a number of revolutions of both legs (4: the paper's path), or with
+    ``one_leg`` of one leg where the symmetry holds (a fixed count: the smooth path of the
+    gradient stage of method "converge")."""
     if cycles == "steady":
         return {"cycles": 0}
-    return {"cycles": int(cycles), "one_leg": 0}
+    return {"cycles": int(cycles), "one_leg": int(bool(one_leg))}
 
 
 def check_cycles(cycles):
@@ -153,6 +155,7 @@ class Objective:
         self.last_grad = None
         self.cadence_rpm, self.rtol, self.atol, self.cycles, self.mode = (
             cadence_rpm, rtol, atol, check_cycles(cycles), mode)
+        self.one_leg = False
         self._path = path_kwargs(self.cycles)
         self.threads = threads or os.cpu_count() or 1
         fixed = None if space.free_ring else space.fixed_ring()
@@ -294,6 +297,11 @@ class Objective:
         v = self.batch(np.asarray(x)[None, :])[0]
         return float(v) if np.isfinite(v) else FAILED
 
+    def set_path(self, cycles, one_leg: bool = False) -> None:
+        """Switch the integration path of later evaluations (:func:`path_kwargs`)."""
+        self.cycles, self.one_leg = check_cycles(cycles), bool(one_leg)
+        self._path = path_kwargs(self.cycles, self.one_leg)
+
     def value_and_grad(self, x) -> tuple[float, np.ndarray]:
         """Mean crank power [W] of design vector x and its gradient dP/dx [W per unit of each
         design variable: per unit A, per cycle fraction of mu and sigma, per unit n, per unit
@@ -305,6 +313,7 @@ class Objective:
         try:
             p, g, resid = _gradient(self.rider, self.space, self.cadence_rpm, x,
                                     rtol=self.rtol, atol=self.atol, cycles=self.cycles,
+                                    one_leg=self.one_leg,
                                     mode=self.mode, threads=min(2, self.threads),
                                     max_steps=GRADIENT_MAX_STEPS)
             if resid > ENERGY_RESIDUAL_MAX:
@@ -341,7 +350,7 @@ class Objective:
 
 
 def _gradient(rider, space, cadence_rpm, x, *, rtol, atol, cycles, mode, threads,
-              max_steps=200000):
+              max_steps=200000, one_leg=False):
     """(power [W], dP/dx) of design vector x of `space` (chain rule in :func:`gradient`)."""
     x = space.check(x)
     exc = space.exc_vector(x)  # mu wrapped into [0, 1): d(wrapped)/dmu = 1
@@ -350,7 +359,8 @@ def _gradient(rider, space, cadence_rpm, x, *, rtol, atol, cycles, mode, threads
         raw, perimeter = (a, b, n1, n2, math.radians(phi_deg)), space.teeth * space.pitch
     else:
         raw, perimeter = space.fixed_ring().params, 0.0
-    info, g = _core.simulate_grad(rider.core, raw, exc, cadence_rpm, **path_kwargs(cycles),
+    info, g = _core.simulate_grad(rider.core, raw, exc, cadence_rpm,
+                                  **path_kwargs(cycles, one_leg),
                                   mode=mode,
                                   rtol=rtol, atol=atol, perimeter=perimeter,
                                   ring_grad=space.free_ring, threads=threads,

@@ -92,6 +92,11 @@ DEFAULT_METHOD = "converge"
 CONVERGE = {"starts": 3, "global": "sa", "global_share": 0.5, "local": "LD_SLSQP",
             "rtol": CONVERGE_RTOL, "round_evals": 40, "gain_tol": 1e-5, "pg_tol": 1e-3,
             "spread": 0.1}
+#: revolutions of the gradient stages (of every gradient method) when ``cycles="steady"``: a
+#: fixed count of one leg where the symmetry holds, because steady cycles make the power jump
+#: (by up to 1e-4, the settling tolerance) where the count of revolutions changes with the
+#: design, and a gradient method's line searches stall on such jumps; 4 is the paper's count
+GRADIENT_CYCLES = 4
 #: starts whose verified power is within this fraction of the best one's agree
 AGREE_TOL = 1e-3
 
@@ -542,17 +547,26 @@ def _converge(obj, space, x0, max_evals, seed, chains, sa_options, bar, cv, free
         obj.rtol = obj.atol = cv["rtol"]
         obj.best = (-math.inf, None)
         obj.reject_infeasible = False
-        out = _converge_local(obj, xs, per - (obj.nfev - n0), cv, hist)
+        steady = obj.cycles == "steady"
+        if steady:
+            obj.set_path(GRADIENT_CYCLES, one_leg=True)
+        try:
+            out = _converge_local(obj, xs, per - (obj.nfev - n0), cv, hist)
+            pv = math.nan
+            if out is not None:
+                try:  # on the gradient stage's path, as its certificate
+                    pv = verify_power(obj, out[0])
+                except AccuracyError:
+                    pass
+        finally:
+            if steady:
+                obj.set_path("steady")
         if out is None:
             ends.append(StartEnd(np.asarray(xs, float), math.nan,
                                  Certificate(rtol=obj.rtol), seed + k, obj.nfev - n0,
                                  gmsg + f"{cv['local']}: the start point failed"))
         else:
             x, v, cert, m = out
-            try:
-                pv = verify_power(obj, x)
-            except AccuracyError:
-                pv = math.nan
             ends.append(StartEnd(np.asarray(x, float), pv if math.isfinite(pv) else v, cert,
                                  seed + k, obj.nfev - n0, gmsg + f"{cv['local']}: {m}"))
         if ckpt is not None and not obj.interrupt:
@@ -737,6 +751,8 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free",
     threads = threads or os.cpu_count() or 1
     obj = Objective(rider, cadence_rpm, space, rtol=rtol, atol=atol, threads=threads, mode=mode,
                     cycles=cycles, max_ratio=max_ratio)
+    if only_grad and cycles == "steady":
+        obj.set_path(GRADIENT_CYCLES, one_leg=True)  # see GRADIENT_CYCLES
     if x0 is not None and not obj.feasible(x0):
         raise ValueError(f"x0's ring has ratio {space.ring_ratio(x0):.4g}, beyond max_ratio = "
                          f"{max_ratio:g}")
@@ -812,6 +828,8 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free",
                         # global stage's best value (a maximum over evaluations at looser
                         # tolerances) is not comparable with its values
                         obj.rtol, obj.atol = grad_rtol, grad_atol
+                        if obj.cycles == "steady":
+                            obj.set_path(GRADIENT_CYCLES, one_leg=True)
                         global_best, obj.best = obj.best, (-math.inf, None)
                         xl, msg2, ok = _nlopt_grad_run(loc, obj, start, space.lower, space.upper,
                                                        max_evals - obj.nfev, hist)

@@ -382,3 +382,49 @@ def plot_passive_moments(rider, res=None, axes=None, models=("anderson", "riener
     axes[1].set_title(f"passive joint moments (shaded: pedaling range; bold: {rider.passive}, "
                       "the default)", fontsize=9)
     return axes
+
+
+def plot_landscape(land: dict, ax=None, *, paper_ring=None, levels: int = 14):
+    """Contours of :func:`chainopt.study.landscape`: gain over the circular optimum [%] of
+    ellipses against ratio and orientation of the major axis, the best grid point marked
+    (x) and, when given, the paper's ring (a Chainring, e.g. ``chainopt.paper_optimum(90)``,
+    marked +).  Returns the axes."""
+    ax = _axes(ax)
+    R = np.asarray(land["ratios"], float)
+    O = np.asarray(land["orientations"], float)
+    G = np.asarray(land["gain_percent"], float)
+    cs = ax.contourf(O, R, G, levels=levels, cmap="viridis")
+    ax.contour(O, R, G, levels=cs.levels, colors="k", linewidths=0.4, alpha=0.5)
+    ax.figure.colorbar(cs, ax=ax, label="gain over the circular optimum [%]")
+    b = land["best"]
+    ax.plot(b["orientation_deg"], b["ratio"], "x", color="w", ms=10, mew=2,
+            label=f"best grid point ({b['ratio']:.2f}, {b['orientation_deg']:.0f} deg)")
+    if paper_ring is not None:
+        ax.plot(paper_ring.orientation_deg, paper_ring.ratio, "+", color="r", ms=12, mew=2,
+                label=f"Rankin & Neptune 2008 ({paper_ring.ratio:.2f}, "
+                      f"{paper_ring.orientation_deg:.1f} deg)")
+    ax.set_xlabel("major axis, counterclockwise from the crank arm [deg]")
+    ax.set_ylabel("ratio Dmax / Dmin")
+    ax.set_title(f"Ellipses at {land['cadence_rpm']:g} rpm, excitation re-optimized at each "
+                 "point", fontsize=10)
+    ax.legend(loc="upper left", fontsize=8)
+    return ax
+
+
+def plot_ratio_limits(study: dict, ax=None, *, rings=None):
+    """:func:`chainopt.study.ratio_limit_study`: gain over the circular optimum [%] against
+    the largest allowed ratio, one line per cadence; ``rings``: (label, Chainring) pairs (e.g.
+    the library's commercial rings) marked at their ratios.  Returns the axes."""
+    ax = _axes(ax)
+    for k, (c, d) in enumerate(sorted(study["cadences"].items(), key=lambda kv: float(kv[0]))):
+        ax.plot(d["limits"], d["gain_percent"], "o-", color=f"C{k}", label=f"{float(c):g} rpm")
+    for label, ring in rings or ():
+        ax.axvline(ring.ratio, color="0.6", lw=0.8, ls=":")
+        ax.annotate(label, (ring.ratio, 1.0), xycoords=("data", "axes fraction"),
+                    rotation=90, va="top", ha="right", fontsize=7, color="0.35")
+    ax.set_xlabel("largest allowed ratio Dmax / Dmin")
+    ax.set_ylabel("gain over the circular optimum [%]")
+    ax.set_title(f"Optimal {study['ring']} under a ratio limit", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right", fontsize=8)
+    return ax

@@ -541,3 +541,211 @@ def compare_rings(rider, ring_list, cadence_rpm: float, *, budget: int, seed: in
     for k, row in enumerate(rows):
         row["rank"] = k + 1
     return rows
+
+
+# ---------------------------------------------------------------------------------------------
+# Landscape and ratio limit: optimal power of fixed ellipses, and of the best ellipse under a
+# ratio limit, with the excitation re-optimized at every point by gradient convergence
+# ---------------------------------------------------------------------------------------------
+#: gradient convergence from a warm start (method "converge" with one start and no annealing):
+#: the excitation of a neighbouring point is already near the optimum of this one
+WARM_CV_OPTIONS = {"starts": 1, "global": "perturb"}
+#: ratios and orientations [deg] of :func:`landscape`'s default grid at 90 rpm (the paper's
+#: optimum, 1.29 at 91.8 deg, and this model's, beyond 1.5 near 100 deg, both inside)
+LANDSCAPE_RATIOS = (1.0, 1.15, 1.3, 1.45, 1.6, 1.8, 2.0, 2.2)
+LANDSCAPE_ORIENTATIONS = (60.0, 70.0, 80.0, 90.0, 100.0, 110.0, 120.0, 130.0)
+#: largest allowed ratios of :func:`ratio_limit_study`
+RATIO_LIMITS = (1.0, 1.1, 1.2, 1.3, 1.4, 1.6, 1.8, 2.0, 2.5)
+
+
+def _load_points(path, settings) -> dict:
+    """The points saved in ``path`` by a study with the same settings ({} when there is none)."""
+    if not path or not os.path.exists(path):
+        return {}
+    try:
+        with open(path, encoding="utf-8") as fh:
+            d = json.load(fh)
+    except (OSError, ValueError) as exc:
+        raise CheckpointError(f"study checkpoint {path!r} cannot be read: {exc} (remove it to "
+                              "start again)") from None
+    if not isinstance(d, dict) or d.get("settings") != settings:
+        raise CheckpointError(f"study checkpoint {path!r} was written with other settings "
+                              f"({d.get('settings') if isinstance(d, dict) else d!r}); remove "
+                              "it or pass another checkpoint")
+    return d.get("points", {})
+
+
+def _warm_point(rider, cadence_rpm, ring, start: Excitation, *, max_evals, rtol, progress,
+                max_ratio=None, kind=None) -> dict:
+    """The excitation (and, for ``kind``, the ring) optimized by gradient convergence from
+    ``start``; a JSON-ready dict with the power, the ring and the certificate."""
+    target = kind if kind is not None else ring
+    space = DesignSpace(target)
+    x0 = space.encode(start, ring if kind is not None else None)
+    kw = {"max_ratio": max_ratio} if max_ratio is not None else {}
+    r = optimize(rider, cadence_rpm, ring=target, method="converge", max_evals=max_evals,
+                 x0=x0, progress=progress, rtol=rtol, cv_options=WARM_CV_OPTIONS, **kw)
+    _stop_if_interrupted(r)
+    c = r.certificate
+    return {"power_W": r.mean_crank_power, "ratio": r.ring.ratio,
+            "orientation_deg": _orientation(r.ring), "ring": ring_dict(r.ring),
+            "excitation": [float(v) for v in r.excitation.vector], "nfev": r.nfev,
+            "ngrad": r.ngrad, "wall_time_s": r.wall_time,
+            "projected_gradient": c.projected_gradient, "converged": bool(c.converged),
+            "active_bounds": list(c.active_bounds), "message": r.message}
+
+
+def _base_excitation(rider, cadence_rpm, start, max_evals, progress, seed=0):
+    """The circular optimum the warm starts begin from: ``start`` (an Excitation, or a
+    :class:`RingStudy`/:class:`OptResult` whose circular excitation is used) or a converged
+    circular optimum of the default method."""
+    if isinstance(start, RingStudy):
+        return start.circular.excitation, start.circular.mean_crank_power
+    if isinstance(start, OptResult):
+        return start.excitation, start.mean_crank_power
+    if isinstance(start, Excitation):
+        return start, None
+    if start is not None:
+        raise TypeError("start must be an Excitation, an OptResult, a RingStudy or None, got "
+                        f"{start!r} ({type(start).__name__})")
+    r = optimize(rider, cadence_rpm, ring="circular", max_evals=max_evals, seed=seed,
+                 progress=progress)
+    _stop_if_interrupted(r)
+    return r.excitation, r.mean_crank_power
+
+
+def landscape(rider: Rider | None = None, cadence_rpm: float = 90.0, *,
+              ratios=LANDSCAPE_RATIOS, orientations=LANDSCAPE_ORIENTATIONS, start=None,
+              max_evals: int = 120, base_evals: int = 3000, rtol: float | None = None,
+              checkpoint: str | None = None, progress=None) -> dict:
+    """The power landscape of ellipses: at every (ratio, orientation) of the grid, the optimal
+    mean crank power of that fixed ellipse (:meth:`Chainring.ellipse`), the excitation
+    re-optimized by gradient convergence (method "converge", one start, no annealing, at most
+    ``max_evals`` evaluations) from the best already computed neighbour's excitation (the
+    circular optimum's at the first point).  Points are visited row by row in a serpentine, so
+    that every point has a computed neighbour.
+
+    ``start``: the circular optimum's excitation (an Excitation, OptResult or RingStudy);
+    default: the default method's circular optimum with ``base_evals`` evaluations.
+    ``checkpoint``: a JSON file saved after every point; a run with the same settings resumes
+    from it.  Returns a dict: ``ratios``, ``orientations``, ``power_W`` and ``gain_percent``
+    (len(ratios) x len(orientations); ratio 1 is the circle, computed once), the circle's power,
+    the best point and every point's certificate (projected gradient, converged)."""
+    rider = _rider_arg(rider)
+    cadence_rpm = V.real("cadence_rpm", cadence_rpm, lo=0, lo_open=True, hi=400.0)
+    ratios = [V.real(f"ratios[{i}]", v, lo=1.0, hi=4.0)
+              for i, v in enumerate(_sequence_arg("ratios", ratios))]
+    orientations = [V.real(f"orientations[{i}]", v, lo=-360.0, hi=360.0)
+                    for i, v in enumerate(_sequence_arg("orientations", orientations))]
+    max_evals = V.integer("max_evals", max_evals, lo=1)
+    base_evals = V.integer("base_evals", base_evals, lo=1)
+    from .optimize import GRADIENT_RTOL
+    rtol = GRADIENT_RTOL if rtol is None else V.real("rtol", rtol, lo=0, lo_open=True, hi=0.1)
+    t0 = time.perf_counter()
+    exc0, _ = _base_excitation(rider, cadence_rpm, start, base_evals, progress)
+    settings = {"cadence_rpm": cadence_rpm, "ratios": ratios, "orientations": orientations,
+                "max_evals": max_evals, "rtol": rtol, "start": [float(v) for v in exc0.vector]}
+    points = _load_points(checkpoint, settings)
+    nr, no = len(ratios), len(orientations)
+
+    def key(i, j):
+        return f"{i},{j}" if ratios[i] > 1.0 else f"{i},0"
+
+    order = []
+    for i in range(nr):
+        js = range(no) if i % 2 == 0 else range(no - 1, -1, -1)
+        order += [(i, j) for j in (js if ratios[i] > 1.0 else [0])]
+    for i, j in order:
+        k = key(i, j)
+        if k in points:
+            continue
+        near = [points[key(a, b)] for a, b in ((i - 1, j), (i + 1, j), (i, j - 1), (i, j + 1))
+                if 0 <= a < nr and 0 <= b < no and key(a, b) in points]
+        start_exc = (Excitation.from_vector(max(near, key=lambda p: p["power_W"])["excitation"])
+                     if near else exc0)
+        ring = (Chainring.ellipse(ratios[i], orientations[j]) if ratios[i] > 1.0
+                else Chainring.circular())
+        points[k] = _warm_point(rider, cadence_rpm, ring, start_exc, max_evals=max_evals,
+                                rtol=rtol, progress=progress)
+        if checkpoint:
+            _atomic_json(checkpoint, {"settings": settings, "points": points})
+    P = np.array([[points[key(i, j)]["power_W"] for j in range(no)] for i in range(nr)])
+    circle = [points[key(i, 0)]["power_W"] for i in range(nr) if ratios[i] == 1.0]
+    p_circ = circle[0] if circle else math.nan
+    ib, jb = np.unravel_index(int(np.nanargmax(P)), P.shape)
+    return {"cadence_rpm": cadence_rpm, "ratios": ratios, "orientations": orientations,
+            "power_W": P.tolist(), "circular_W": p_circ,
+            "gain_percent": (100.0 * (P / p_circ - 1.0)).tolist(),
+            "best": {"ratio": ratios[ib], "orientation_deg": orientations[jb],
+                     "power_W": float(P[ib, jb])},
+            "projected_gradient": [[points[key(i, j)]["projected_gradient"] for j in range(no)]
+                                   for i in range(nr)],
+            "converged": [[points[key(i, j)]["converged"] for j in range(no)]
+                          for i in range(nr)],
+            "max_evals": max_evals, "rtol": rtol, "wall_time_s": time.perf_counter() - t0,
+            "points": points}
+
+
+def ratio_limit_study(rider: Rider | None = None, cadences=(60.0, 90.0, 120.0), *,
+                      limits=RATIO_LIMITS, ring: str = "ellipse", start=None,
+                      max_evals: int = 300, base_evals: int = 3000, rtol: float | None = None,
+                      checkpoint: str | None = None, progress=None) -> dict:
+    """The gain against the largest allowed ratio: at each cadence the optimal ``ring``
+    (``"ellipse"`` or ``"free"``) with ``max_ratio`` = each of ``limits`` (ascending; 1.0 is
+    the circle), excitation and ring optimized by gradient convergence (method "converge", one
+    start, no annealing, at most ``max_evals`` evaluations) from the previous limit's optimum
+    (a continuation in the limit; the first from the circular optimum, ``start`` = {cadence:
+    Excitation, OptResult or RingStudy} or the default method's with ``base_evals``).
+    Answers "what does a 1.1, 1.2 or 1.3 ring give me?".  ``checkpoint``: a JSON file saved
+    after every point, resumed with the same settings.  Returns {"cadences": {rpm: {"limits",
+    "power_W", "gain_percent", "ratio", "orientation_deg", "points"}}, ...}."""
+    rider = _rider_arg(rider)
+    cadences = _cadences_arg("cadences", cadences)
+    limits = sorted(V.real(f"limits[{i}]", v, lo=1.0, hi=4.0)
+                    for i, v in enumerate(_sequence_arg("limits", limits)))
+    V.choice("ring", ring, ("ellipse", "free"))
+    max_evals = V.integer("max_evals", max_evals, lo=1)
+    from .optimize import GRADIENT_RTOL
+    rtol = GRADIENT_RTOL if rtol is None else V.real("rtol", rtol, lo=0, lo_open=True, hi=0.1)
+    start = start or {}
+    if not isinstance(start, dict):
+        raise TypeError(f"start must be a dict {{cadence: Excitation, OptResult or RingStudy}}, "
+                        f"got {start!r}")
+    t0 = time.perf_counter()
+    base = {c: _base_excitation(rider, c, start.get(c, start.get(int(c))), base_evals,
+                                progress) for c in cadences}
+    settings = {"cadences": cadences, "limits": limits, "ring": ring, "max_evals": max_evals,
+                "rtol": rtol, "start": {str(c): [float(v) for v in base[c][0].vector]
+                                        for c in cadences}}
+    points = _load_points(checkpoint, settings)
+    out = {}
+    for c in cadences:
+        prev_exc, prev_ring = base[c][0], Chainring.circular()
+        rows = []
+        for lim in limits:
+            k = f"{c:g}:{lim:g}"
+            if k not in points:
+                if lim <= 1.0:
+                    p = _warm_point(rider, c, Chainring.circular(), prev_exc,
+                                    max_evals=max_evals, rtol=rtol, progress=progress)
+                else:
+                    p = _warm_point(rider, c, prev_ring, prev_exc, max_evals=max_evals,
+                                    rtol=rtol, progress=progress, max_ratio=lim, kind=ring)
+                points[k] = p
+                if checkpoint:
+                    _atomic_json(checkpoint, {"settings": settings, "points": points})
+            p = points[k]
+            rows.append(p)
+            prev_exc = Excitation.from_vector(p["excitation"])
+            rd = p["ring"]
+            if p["ratio"] > 1.0 + 1e-9:
+                prev_ring = Chainring.superellipse(rd["a_m"], rd["b_m"], rd["n1"], rd["n2"],
+                                                   rd["phi_deg"])
+        p_circ = rows[0]["power_W"] if limits[0] <= 1.0 else base[c][1]
+        P = np.array([r["power_W"] for r in rows])
+        out[c] = {"limits": limits, "power_W": P.tolist(), "circular_W": p_circ,
+                  "gain_percent": (100.0 * (P / p_circ - 1.0)).tolist() if p_circ else None,
+                  "ratio": [r["ratio"] for r in rows],
+                  "orientation_deg": [r["orientation_deg"] for r in rows], "points": rows}
+    return {"ring": ring, "cadences": out, "max_evals": max_evals, "rtol": rtol,
+            "wall_time_s": time.perf_counter() - t0}
