@@ -96,3 +96,21 @@ def test_the_default_path_is_steady_with_one_leg(rider):
                                                rel=golden.power_rel_tol(1e-8))
     g = simulate(rider, rings.get("osymetric"), cadence_rpm=90, record=False)
     assert g.stats["legs_integrated"] == 2
+
+
+def test_the_foot_angle_must_return_for_a_steady_revolution(rider):
+    """Steady cycles settle only when the foot angle also comes back over a revolution (a
+    drifting motion can hold its power for revolutions, chainopt.objective.DRIFT_MAX), and
+    drift_max fails a motion that is not periodic with a clear message."""
+    ring = Chainring.circular()
+    r = simulate(rider, ring, cadence_rpm=90, record=False)
+    assert all(r.stats["steady"])
+    # the default excitation on the circle: 0.031 deg from revolution 1 to 2, 1e-4 deg from
+    # 2 to 3 at rtol 1e-8; within the settling test's 2e-4 rad here
+    assert max(map(abs, r.stats["drift_deg"])) < np.degrees(2e-4)
+    with pytest.warns(chainopt.ChainoptWarning, match="foot angle"):
+        never = simulate(rider, ring, cadence_rpm=90, record=False, steady=(2, 3, 1e-4),
+                         drift_tol=0.0)
+    assert never.cycles == 3 and not any(never.stats["steady"])
+    with pytest.raises(chainopt.IntegrationError, match="not periodic"):
+        simulate(rider, ring, cadence_rpm=90, record=False, cycles=2, drift_max=1e-9)

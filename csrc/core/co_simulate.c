@@ -299,7 +299,7 @@ static int leg_run_cycles(leg_run *r, const co_model *m, const co_crank *crank,
   const int extra = (rec && spc > 0 && extra_half) ? spc / 2 : 0;
   double wprev[CO_MAX_ACT + 2] = {0}, wcur[CO_MAX_ACT + 2] = {0};
   double sprev[CO_NSENS] = {0}, scur[CO_NSENS] = {0};
-  double eprev = 0.0, pprev = NAN;
+  double eprev = 0.0, pprev = NAN, bprev = 0.0;
   int have_prev = 0, b_end = -1;
   for (int k = 0;; k++) {
     const int b = spc > 0 ? k / spc : b0 + k;
@@ -365,13 +365,24 @@ static int leg_run_cycles(leg_run *r, const co_model *m, const co_crank *crank,
         scur[p] = tout > 0.0 ? NV_DATA_S(ySo[p])[2 + 2 * na] : 0.0;
     if (have_prev) {
       const double pb = (wcur[0] - wprev[0]) / T;
-      const int conv = isfinite(pprev) && fabs(pb - pprev) <= opt->cycle_tol * fabs(pb);
+      const double db = yv[0] - bprev; /* the foot angle's change over the revolution */
+      const int conv = isfinite(pprev) && fabs(pb - pprev) <= opt->cycle_tol * fabs(pb) &&
+                       fabs(db) <= opt->drift_tol;
       const int done = steady ? ((b >= opt->cycles_min && conv) || b >= opt->cycles_max)
                               : (b >= opt->cycles);
       if (done) {
         b_end = b;
         res->cycles[leg] = b;
         res->steady[leg] = steady ? conv : 1;
+        res->drift[leg] = db;
+        if (!(fabs(db) <= opt->drift_max)) {
+          status = co_seterr(err, errsz, CO_ERR_NONPERIODIC,
+                             "%s leg: the motion is not periodic: the foot angle changed by %.3g "
+                             "deg over the analysed revolution (%d), beyond drift_max = %.3g deg",
+                             leg ? "left" : "right", db * 180 / CO_PI, b,
+                             opt->drift_max * 180 / CO_PI);
+          return status;
+        }
         res->crank_work[leg] = wcur[0] - wprev[0];
         res->passive_work[leg] = wcur[1] - wprev[1];
         for (int i = 0; i < na; i++) res->mt_work[leg][i] = wcur[2 + i] - wprev[2 + i];
@@ -388,6 +399,7 @@ static int leg_run_cycles(leg_run *r, const co_model *m, const co_crank *crank,
     memcpy(wprev, wcur, sizeof wprev);
     memcpy(sprev, scur, sizeof sprev);
     eprev = c->out.energy;
+    bprev = yv[0];
     have_prev = 1;
   }
   return status;
@@ -494,6 +506,7 @@ void co_left_from_right(const co_model *m, const co_simopts *opt, co_simresult *
   res->energy1[1] = res->energy1[0];
   res->cycles[1] = res->cycles[0];
   res->steady[1] = res->steady[0];
+  res->drift[1] = res->drift[0];
   const int spc = opt->samples_per_cycle;
   if (rec && spc > 0) {
     const int nrec = co_rec_rows(opt), width = CO_REC_WIDTH(m->nact);

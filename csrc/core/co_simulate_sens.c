@@ -53,6 +53,7 @@ static void merge_leg(const leg_job *j, co_simresult *res, co_sensresult *sres) 
   res->workspace_bytes[l] = r->workspace_bytes[l];
   res->cycles[l] = r->cycles[l];
   res->steady[l] = r->steady[l];
+  res->drift[l] = r->drift[l];
   res->warn_pennation += r->warn_pennation;
   res->warn_lm += r->warn_lm;
   memcpy(sres->leg_grad[l], j->sres.leg_grad[l], sizeof sres->leg_grad[l]);

@@ -38,15 +38,25 @@ DEFAULT_RTOL = 1e-5
 GRADIENT_RTOL = 1e-6
 
 
-def path_kwargs(cycles, one_leg: bool = False) -> dict:
+#: largest change of the foot angle over the analysed revolution [rad] of a design an optimizer
+#: accepts (larger: scored as failed, counted in ``nfail``).  A motion that drifts toward
+#: another orbit can hold its power for revolutions: a 90-rpm circular design of an annealing
+#: start drifted by 0.44-0.78 deg a revolution (7.7e-3 to 1.4e-2 rad) while its power stayed
+#: within 1e-4 from revolution 3 to 4, then fell by 2.5 % by revolution 10.  The committed
+#: optima of docs/reproduce drift by at most 0.003 deg (5e-5 rad) at revolution 4.
+DRIFT_MAX = 1e-3
+
+
+def path_kwargs(cycles, one_leg: bool = False, drift_max: float | None = None) -> dict:
     """The C core's keywords of an integration path: ``"steady"`` (the default path: steady
     revolutions of one leg where the symmetry holds, the C defaults; docs/model.md,
     "Integration") or a number of revolutions of both legs (4: the paper's path), or with
     ``one_leg`` of one leg where the symmetry holds (a fixed count: the smooth path of the
     gradient stage of method "converge")."""
+    extra = {} if drift_max is None else {"drift_max": float(drift_max)}
     if cycles == "steady":
-        return {"cycles": 0}
-    return {"cycles": int(cycles), "one_leg": int(bool(one_leg))}
+        return {"cycles": 0, **extra}
+    return {"cycles": int(cycles), "one_leg": int(bool(one_leg)), **extra}
 
 
 def check_cycles(cycles):
@@ -156,7 +166,8 @@ class Objective:
         self.cadence_rpm, self.rtol, self.atol, self.cycles, self.mode = (
             cadence_rpm, rtol, atol, check_cycles(cycles), mode)
         self.one_leg = False
-        self._path = path_kwargs(self.cycles)
+        self.drift_max = DRIFT_MAX
+        self._path = path_kwargs(self.cycles, drift_max=self.drift_max)
         self.threads = threads or os.cpu_count() or 1
         fixed = None if space.free_ring else space.fixed_ring()
         if fixed is not None:
@@ -300,7 +311,7 @@ class Objective:
     def set_path(self, cycles, one_leg: bool = False) -> None:
         """Switch the integration path of later evaluations (:func:`path_kwargs`)."""
         self.cycles, self.one_leg = check_cycles(cycles), bool(one_leg)
-        self._path = path_kwargs(self.cycles, self.one_leg)
+        self._path = path_kwargs(self.cycles, self.one_leg, self.drift_max)
 
     def value_and_grad(self, x) -> tuple[float, np.ndarray]:
         """Mean crank power [W] of design vector x and its gradient dP/dx [W per unit of each
@@ -313,7 +324,7 @@ class Objective:
         try:
             p, g, resid = _gradient(self.rider, self.space, self.cadence_rpm, x,
                                     rtol=self.rtol, atol=self.atol, cycles=self.cycles,
-                                    one_leg=self.one_leg,
+                                    one_leg=self.one_leg, drift_max=self.drift_max,
                                     mode=self.mode, threads=min(2, self.threads),
                                     max_steps=GRADIENT_MAX_STEPS)
             if resid > ENERGY_RESIDUAL_MAX:
@@ -350,7 +361,7 @@ class Objective:
 
 
 def _gradient(rider, space, cadence_rpm, x, *, rtol, atol, cycles, mode, threads,
-              max_steps=200000, one_leg=False):
+              max_steps=200000, one_leg=False, drift_max=None):
     """(power [W], dP/dx) of design vector x of `space` (chain rule in :func:`gradient`)."""
     x = space.check(x)
     exc = space.exc_vector(x)  # mu wrapped into [0, 1): d(wrapped)/dmu = 1
@@ -360,7 +371,7 @@ def _gradient(rider, space, cadence_rpm, x, *, rtol, atol, cycles, mode, threads
     else:
         raw, perimeter = space.fixed_ring().params, 0.0
     info, g = _core.simulate_grad(rider.core, raw, exc, cadence_rpm,
-                                  **path_kwargs(cycles, one_leg),
+                                  **path_kwargs(cycles, one_leg, drift_max),
                                   mode=mode,
                                   rtol=rtol, atol=atol, perimeter=perimeter,
                                   ring_grad=space.free_ring, threads=threads,

@@ -93,7 +93,9 @@ class SimResult:
     ``leg_mean_power`` (2,) [W]; ``period`` [s]; ``energy`` (:class:`EnergyAccount`);
     ``stats`` (CVODE counters per leg, wall time [s], and the C heap of the integration [bytes]:
     ``workspace_bytes`` per leg, CVODE's own count plus chainopt's allocations, and
-    ``crank_table_bytes``; the legs integrate one after the other).
+    ``crank_table_bytes``; the legs integrate one after the other; ``drift_deg`` per leg, the
+    change of the foot angle over the analysed revolution, 0 for a periodic motion: steady
+    cycles settle only once it is within ``_core.SIMOPT_DEFAULTS["drift_tol"]``).
 
     Series (n samples): ``time``, ``crank_angle`` (right crank, unwrapped), ``crank_velocity``,
     ``crank_acceleration``, ``crank_torque`` and ``crank_power`` (both legs),
@@ -279,7 +281,8 @@ def simulate(rider: Rider, ring: Chainring, excitation: Excitation | None = None
              samples_per_cycle: int = 100,
              max_steps: int = 200000, linear_solver: str = "arrow", nodes: int = 512,
              run_angle_deg: float = 0.0, record: bool = True, legs: str = DEFAULT_LEGS,
-             steady=None) -> SimResult:
+             steady=None, drift_tol: float | None = None,
+             drift_max: float | None = None) -> SimResult:
     """Simulate crank revolutions of both legs until the power has settled (or ``cycles`` of
     them) and analyse the last one.
 
@@ -297,7 +300,11 @@ def simulate(rider: Rider, ring: Chainring, excitation: Excitation | None = None
     (atol on angles [rad], activations and normalized fiber lengths; x10 on rates, x1000 on work
     integrals [J]), each at most :data:`RTOL_MAX` / :data:`ATOL_MAX` = 1e-4; ``linear_solver``
     'arrow' (structured, default) or 'dense' (SUNDIALS dense with difference-quotient Jacobian,
-    a reference); ``record=False`` skips the time series.
+    a reference); ``record=False`` skips the time series; ``drift_tol`` [rad]: steady
+    cycles also need the foot angle back within it after a revolution (default
+    ``_core.SIMOPT_DEFAULTS["drift_tol"]``, 2e-4); ``drift_max`` [rad]: raise IntegrationError
+    ("not periodic") where the foot angle changes by more over the analysed revolution (default:
+    no limit; optimizers use :data:`chainopt.objective.DRIFT_MAX`).
 
     Raises :class:`IntegrationError` if CVODE fails (with time and crank angle),
     :class:`ModelError` for what the model cannot do (e.g. a seating the leg cannot reach) and
@@ -335,6 +342,11 @@ def simulate(rider: Rider, ring: Chainring, excitation: Excitation | None = None
     nodes = V.integer("nodes", nodes, lo=16, hi=8192)
     run = math.radians(_angle_deg("run_angle_deg", run_angle_deg))  # periodic, exactly reduced
     V.boolean("record", record)
+    drift = {}
+    if drift_tol is not None:
+        drift["drift_tol"] = V.real("drift_tol", drift_tol, lo=0)
+    if drift_max is not None:
+        drift["drift_max"] = V.real("drift_max", drift_max, lo=0)
     spc = samples_per_cycle if record else 0
     t0 = time.perf_counter()
     try:
@@ -344,7 +356,7 @@ def simulate(rider: Rider, ring: Chainring, excitation: Excitation | None = None
                                    nodes=nodes,
                                    rtol=rtol, atol=atol, max_steps=max_steps,
                                    samples_per_cycle=spc,
-                                   linsolver=LINEAR_SOLVERS[linear_solver])
+                                   linsolver=LINEAR_SOLVERS[linear_solver], **drift)
     except ChainoptError as exc:  # raised by the C core: drop the C frame from the traceback
         raise exc.with_traceback(None) from None
     wall = time.perf_counter() - t0
@@ -368,10 +380,15 @@ def simulate(rider: Rider, ring: Chainring, excitation: Excitation | None = None
     stats["cycles"] = tuple(info["cycles"])
     stats["steady"] = tuple(bool(v) for v in info["steady"])
     stats["legs_integrated"] = info["legs_integrated"]
+    # the foot angle's change over the analysed revolution (0 for a periodic motion)
+    stats["drift_deg"] = tuple(math.degrees(v) for v in info["drift"])
     if ccode == 0 and steady is not None and not all(stats["steady"]):
         legs_off = " and ".join(n for n, ok in zip(("right", "left"), stats["steady"]) if not ok)
-        warnings.warn(f"the {legs_off} leg's mean crank power had not settled to "
-                      f"{steady_arg[2]:g} after {stats['cycles'][0]} revolutions (cycles="
+        warnings.warn(f"the {legs_off} leg's motion had not settled (mean crank power to "
+                      f"{steady_arg[2]:g}, foot angle to "
+                      f"{math.degrees(SIMOPT_DEFAULTS['drift_tol']):.2g} deg a revolution; "
+                      f"it changed by {max(map(abs, stats['drift_deg'])):.2g} deg over the "
+                      f"last) after {stats['cycles'][0]} revolutions (cycles="
                       f"'steady'; the left leg runs as many as the right; at most "
                       f"{steady_arg[1]}); the last is analysed", ChainoptWarning, stacklevel=2)
     cycles = int(info["cycles"][0])

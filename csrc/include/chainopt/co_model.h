@@ -306,7 +306,9 @@ double co_muscle_equilibrium(const co_model *m, int k, double a, double lmt);
  *            (simulate only), or NONE (cadence_rpm is a positional argument; cycles_min,
  *            cycles_max and cycle_tol come together as steady=(cycles_min, cycles_max, cycle_tol))
  * Steady cycles (cycles == 0): revolutions are integrated until the mean power of the last two
- * differs by at most cycle_tol of the last, |P_k - P_(k-1)| <= cycle_tol |P_k|, with at least
+ * differs by at most cycle_tol of the last, |P_k - P_(k-1)| <= cycle_tol |P_k|, and the foot
+ * angle returns to within drift_tol of its value a revolution earlier (a motion drifting slowly
+ * toward another orbit can keep its power within cycle_tol for revolutions), with at least
  * cycles_min (>= 2) and at most cycles_max of them; the last one is analysed.  The defaults
  * (steady, 2, 4, 1e-4, one leg) are the default integration path that chainopt.simulate reads
  * (docs/model.md, "Integration": its accuracy against the paper's 4 revolutions of both legs):
@@ -343,7 +345,12 @@ double co_muscle_equilibrium(const co_model *m, int k, double a, double lmt);
   X(cycle_tol, double, REAL, 1e-4, 0.0, 1.0, OO, opt->cycles == 0, NONE,                       \
     "steady cycles: relative change of the mean power")                                       \
   X(one_leg, int, INT, 1, 0, 1, CC, 1, ALL,                                                    \
-    "1 (default): integrate one leg where the legs' symmetry holds; 0: both legs")
+    "1 (default): integrate one leg where the legs' symmetry holds; 0: both legs")              \
+  X(drift_tol, double, REAL, 2e-4, 0.0, HUGE_VAL, CC, 1, ALL,                                  \
+    "steady cycles: largest change of the foot angle over the last revolution [rad]")          \
+  X(drift_max, double, REAL, HUGE_VAL, 0.0, HUGE_VAL, CC, 1, ALL,                              \
+    "fail (not periodic) where the foot angle changes by more over the analysed revolution "   \
+    "[rad]; inf (default): no limit")
 
 #define CO_SIMOPT_FIELD_(name, type, parse, def, lo, hi, bounds, when, kw, doc) type name;
 typedef struct co_simopts {
@@ -433,6 +440,8 @@ typedef struct co_simresult {
   double fail_t, fail_theta;       /* where a failure happened */
   int cycles[2];                   /* revolutions integrated per leg (the last is analysed) */
   int steady[2];                   /* 1 if the steady-cycle test held (always 1 when fixed) */
+  double drift[2];                 /* change of the foot angle beta over the analysed
+                                      revolution [rad]: 0 for a periodic motion */
   int legs_integrated;             /* 2, or 1 when the left leg was taken from the right */
 } co_simresult;
 
