@@ -72,6 +72,11 @@ for rep in range(2):
         m.equilibrium(k, 0.5, 0.3)
     m.path_length(0, q)
     rejects(m.path_length, 10 ** 6, q)
+    m.leg_points(q)
+    for p in range(m.npath):
+        m.path_points(p, q)
+    rejects(m.path_points, 10 ** 6, q)
+    rejects(m.leg_points, q[:2])
     y = np.concatenate([[0.3, 0.0], np.full(m.nact, 0.2), np.ones(m.nact), np.zeros(m.nact + 2)])
     m.kinematics(0.5, 9.4, 0.3, 0.0)
     m.leg_eval(0.5, 9.4, 0.0, 0.1, exc, y)

@@ -215,3 +215,28 @@ void co_pose_from_kin(const kin *k, pose *P) {
   memcpy(P->K, k->K, sizeof k->K);
   memcpy(P->A, k->A, sizeof k->A);
 }
+
+/* pelvis-frame point (hip origin) -> world frame (crank centre origin): the inverse of the
+ * transform of co_kinematics, S = R(-tilt) (S_world - hip_world) */
+void co_pelvis_to_world(const co_model *m, const double p[2], double w[2]) {
+  double r[2];
+  rot(cos(m->pelvis_tilt), sin(m->pelvis_tilt), p, r);
+  w[0] = m->hip_world[0] + r[0];
+  w[1] = m->hip_world[1] + r[1];
+}
+
+void co_leg_points(const co_model *m, const double q[3], double pts[CO_LEG_NPOINTS][2]) {
+  pose P;
+  co_pose_from_q(m, q, &P);
+  double c[2], s[2];
+  rot(P.c3, P.s3, m->calcn_in_talus, c); /* the foot frame is rotated by q0 + q1 + q2 */
+  const double sf[2] = {m->calcn_in_talus[0] + m->spindle_in_calcn[0],
+                        m->calcn_in_talus[1] + m->spindle_in_calcn[1]};
+  rot(P.c3, P.s3, sf, s);
+  const double loc[CO_LEG_NPOINTS][2] = {{0.0, 0.0},
+                                         {P.K[0], P.K[1]},
+                                         {P.A[0], P.A[1]},
+                                         {P.A[0] + c[0], P.A[1] + c[1]},
+                                         {P.A[0] + s[0], P.A[1] + s[1]}};
+  for (int i = 0; i < CO_LEG_NPOINTS; i++) co_pelvis_to_world(m, loc[i], pts[i]);
+}

@@ -57,6 +57,9 @@ int co_kinematics(const co_model *m, double theta, double omega, double alpha, d
 void co_pose_from_q(const co_model *m, const double q[3], pose *P);
 void co_pose_from_kin(const kin *k, pose *P);
 
+/* a point of the pelvis frame (hip origin) in the world frame (crank centre origin) */
+void co_pelvis_to_world(const co_model *m, const double p[2], double w[2]);
+
 /* ---- musculotendon paths (co_musclepath.c) ------------------------------------------------- */
 /* length of actuator k (member-weighted) and dL/dq at pose P */
 double co_actuator_length_pose(const co_model *m, int k, const pose *P, double dL[3]);

@@ -306,3 +306,39 @@ int co_knee_crossing(const co_model *m, int ip, const pose *P, double u[2]) {
 double co_actuator_length(const co_model *m, int k, const double q[3], double arm[3]) {
   return length_at(m, k, q, arm, co_actuator_length_pose);
 }
+
+int co_path_points(const co_model *m, int ip, const double q[3], double out[][2]) {
+  const co_path *pa = &m->path[ip];
+  pose P;
+  co_pose_from_q(m, q, &P);
+  double Xp[3] = {0.0, 0.0, 0.0};
+  int n = 0, have = 0, bodyp = -1;
+  for (int i = 0; i < pa->npts; i++) {
+    const co_pathpt *pt = &pa->pt[i];
+    if (pt->kind == CO_PT_CONDITIONAL) {
+      const double v = P.q[pt->coord];
+      if (!(v >= pt->lo - 1e-5 && v <= pt->hi + 1e-5)) continue;
+    }
+    double X[3], dX[3][2];
+    point_pos(m, &P, pt, X, dX);
+    if (have && pa->wrap && bodyp == CO_BODY_PELVIS && pt->body == CO_BODY_FEMUR) {
+      /* the tangent points of seg_wrap's geodesic, when the segment wraps */
+      double dl[3];
+      if (seg_wrap(m, pa, Xp, X, dX, dl) >= 0.0) {
+        const double R = pa->wrap_r, s = (double)pa->wrap_side;
+        const double C[2] = {pa->wrap_c[0] - m->hip[0], pa->wrap_c[1] - m->hip[1]};
+        const double p1[2] = {Xp[0] - C[0], Xp[1] - C[1]}, p2[2] = {X[0] - C[0], X[1] - C[1]};
+        const double a1 = atan2(p1[1], p1[0]) + s * acos(R / hypot(p1[0], p1[1]));
+        const double a2 = atan2(p2[1], p2[0]) - s * acos(R / hypot(p2[0], p2[1]));
+        const double T[2][2] = {{C[0] + R * cos(a1), C[1] + R * sin(a1)},
+                                {C[0] + R * cos(a2), C[1] + R * sin(a2)}};
+        for (int k = 0; k < 2; k++) co_pelvis_to_world(m, T[k], out[n++]);
+      }
+    }
+    co_pelvis_to_world(m, X, out[n++]);
+    memcpy(Xp, X, sizeof X);
+    bodyp = pt->body;
+    have = 1;
+  }
+  return n;
+}

@@ -287,6 +287,36 @@ static PyObject *Model_kinematics(ModelObject *self, PyObject *args) {
   return Py_BuildValue("(ddd)(ddd)", q[0], q[1], q[2], qd[0], qd[1], qd[2]);
 }
 
+/* Model.leg_points(q) -> (5, 2) array: hip, knee, ankle, heel, spindle, world frame [m] */
+static PyObject *Model_leg_points(ModelObject *self, PyObject *arg) {
+  double q[3];
+  if (parse_q(arg, q)) return NULL;
+  npy_intp dims[2] = {CO_LEG_NPOINTS, 2};
+  PyObject *out = PyArray_SimpleNew(2, dims, NPY_DOUBLE);
+  if (!out) return NULL;
+  co_leg_points(self->m, q, (double(*)[2])PyArray_DATA((PyArrayObject *)out));
+  return out;
+}
+
+/* Model.path_points(p, q) -> (k, 2) array: the points member path p passes through [m] */
+static PyObject *Model_path_points(ModelObject *self, PyObject *args) {
+  PyObject *oi, *oq;
+  int idx;
+  double q[3], X[CO_MAX_PTS + 2][2];
+  if (!PyArg_ParseTuple(args, "OO", &oi, &oq)) return NULL;
+  if (parse_int(oi, "path", &idx) || parse_q(oq, q)) return NULL;
+  if (idx < 0 || idx >= self->m->npath) {
+    PyErr_Format(PyExc_IndexError, "path index %d out of range [0, %d)", idx, self->m->npath);
+    return NULL;
+  }
+  const int n = co_path_points(self->m, idx, q, X);
+  npy_intp dims[2] = {n, 2};
+  PyObject *out = PyArray_SimpleNew(2, dims, NPY_DOUBLE);
+  if (!out) return NULL;
+  memcpy(PyArray_DATA((PyArrayObject *)out), X, sizeof(double) * 2 * (size_t)n);
+  return out;
+}
+
 /* Model.equilibrium(k, a, lmt) -> normalized fiber length */
 static PyObject *Model_equilibrium(ModelObject *self, PyObject *args) {
   PyObject *ok, *oa, *ol;
@@ -460,6 +490,12 @@ static PyMethodDef Model_methods[] = {
      "actuator_length(k, q) -> (L [m], moment arms [m]) of actuator k (member-weighted)."},
     {"kinematics", (PyCFunction)Model_kinematics, METH_VARARGS,
      "kinematics(theta, omega, beta, beta_d) -> (q, qd) of the closed chain, or None."},
+    {"leg_points", (PyCFunction)Model_leg_points, METH_O,
+     "leg_points(q) -> (5, 2) array [m]: hip, knee, ankle, heel (calcaneus origin) and pedal "
+     "spindle at joint angles q, world frame (x forward, y up, crank centre origin)."},
+    {"path_points", (PyCFunction)Model_path_points, METH_VARARGS,
+     "path_points(p, q) -> (k, 2) array [m]: the points member path p passes through at q "
+     "(wrap tangent points included), world frame."},
     {"equilibrium", (PyCFunction)Model_equilibrium, METH_VARARGS,
      "equilibrium(k, a, lmt) -> normalized fiber length at zero fiber velocity."},
     {"muscle_force", (PyCFunction)Model_muscle_force, METH_VARARGS,

@@ -537,6 +537,29 @@ class Rider:
                                    pedal_angle - math.radians(self.pelvis_tilt_deg), 0.0)
         return np.array(res[0]) if res else np.full(3, np.nan)
 
+    #: names of the rows of :meth:`leg_points`
+    LEG_POINTS = ("hip", "knee", "ankle", "heel", "spindle")
+
+    def leg_points(self, q) -> np.ndarray:
+        """Points of one leg at joint angles q (hip, knee, ankle) [rad], the model's own forward
+        kinematics (C core, ``co_leg_points``): rows :attr:`LEG_POINTS` -- hip centre, knee
+        (tibia origin), ankle centre, heel (calcaneus origin) and pedal spindle -- as (x, y)
+        [m] in the drive-side world frame (x forward, y up, origin at the crank centre).  At
+        the joint angles of a simulation the spindle lies on the crank circle at the crank's
+        angle (loop closure)."""
+        q = V.real_array("q", q)
+        return self.core.leg_points(q)
+
+    def muscle_paths(self, q) -> list:
+        """The lines of every actuator at joint angles q, as drawn: per actuator (in
+        :attr:`actuator_names` order) a list of (k, 2) arrays [m, world frame as
+        :meth:`leg_points`], one per member muscle, through the points its path uses (the
+        exact conditional-point switches; a wrapped path through its two tangent points)."""
+        q = V.real_array("q", q)
+        idx = self.path_index()
+        return [[self.core.path_points(idx[m], q) for m in members]
+                for _, _, members in ACTUATORS]
+
     def passive_moments(self, q, qd=None) -> np.ndarray:
         """Passive joint moments [N m] on (hip, knee, ankle) for angles q (..., 3)."""
         q = V.real_array("q", q)

@@ -276,6 +276,17 @@ int co_leg_eval(const co_model *m, const co_legin *in, const double *y, double *
 int co_leg_kinematics(const co_model *m, double theta, double omega, double beta, double beta_d,
                       double q[3], double qd[3]);
 
+/* Points of the leg for drawing, world frame (x forward, y up, origin at the crank centre) [m],
+ * at joint angles q (open-chain forward kinematics, co_kinematics.c): pts[0] hip centre,
+ * [1] knee (tibia origin), [2] ankle centre, [3] calcaneus origin (heel), [4] pedal spindle. */
+#define CO_LEG_NPOINTS 5
+void co_leg_points(const co_model *m, const double q[3], double pts[CO_LEG_NPOINTS][2]);
+/* The points member path p passes through at joint angles q, world frame [m], in order: its
+ * active points (conditional points by their exact range, as co_knee_crossing) and, where the
+ * path wraps its cylinder, the two tangent points between them.  Returns the count (at most
+ * CO_MAX_PTS + 2). */
+int co_path_points(const co_model *m, int p, const double q[3], double X[][2]);
+
 /* Musculotendon length of actuator k and its moment arms -dL/dq at joint angles q. */
 double co_actuator_length(const co_model *m, int k, const double q[3], double arm[3]);
 /* Path length of member path p (straight segments and its wrap) and -dL/dq. */
