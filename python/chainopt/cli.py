@@ -405,6 +405,36 @@ def cmd_simulate(args) -> int:
     return 0
 
 
+def cmd_animate(args) -> int:
+    """A stick-figure animation of the rider over the analysed cycle (GIF, or MP4 with
+    ffmpeg)."""
+    from .animate import ffmpeg_available
+    from .simulate import simulate
+
+    if args.file.lower().endswith(".mp4") and not ffmpeg_available():
+        raise UsageError("FILE .mp4 needs ffmpeg, which was not found on PATH; write a .gif")
+    if not 2 <= args.frames <= args.samples:
+        raise UsageError(f"--frames must be between 2 and --samples ({args.samples}), got "
+                         f"{args.frames}")
+    _use_agg()
+    rider = _rider_from_args(args)
+    exc, ring = _design_from_args(args)
+    res = simulate(rider, ring, exc, cadence_rpm=args.cadence, samples_per_cycle=args.samples)
+    d = os.path.dirname(args.file)
+    if d:
+        os.makedirs(d, exist_ok=True)
+    anim = res.animate(args.file, frames=args.frames, fps=args.fps, dpi=args.dpi)
+    out = {"file": args.file, "frames": anim.n_frames, "fps": args.fps,
+           "bytes": os.path.getsize(args.file), "ring": ring.name,
+           "cadence_rpm": args.cadence, "mean_crank_power_W": res.mean_crank_power}
+    if args.json:
+        print(json.dumps(out, indent=1))
+    else:
+        print(f"{ring.name} at {args.cadence:g} rpm, {res.mean_crank_power:.1f} W: wrote "
+              f"{args.file} ({anim.n_frames} frames, {out['bytes'] / 1e3:.0f} kB)")
+    return 0
+
+
 def cmd_compare(args) -> int:
     """Rank rings for one rider and cadence, excitations re-optimized per ring."""
     from . import rings
@@ -620,6 +650,9 @@ def _check_options(args) -> None:
         _drawing_ext(args.export, "--export")
     if args.command == "export":
         _drawing_ext(args.file, "FILE")
+    if args.command == "animate" and os.path.splitext(args.file)[1].lower() not in (".gif",
+                                                                                      ".mp4"):
+        raise UsageError(f"FILE must end in .gif or .mp4, got {args.file!r}")
     if args.command == "optimize" and args.resume and not args.checkpoint:
         raise UsageError("--resume needs --checkpoint PATH")
 
@@ -646,7 +679,7 @@ def _check_outputs(args) -> None:
         _check_folder("--out", args.out)
     if cmd == "ring" and args.export:
         _check_file("--export", args.export)
-    if cmd == "export":
+    if cmd in ("export", "animate"):
         _check_file("FILE", args.file)
     if cmd == "optimize" and args.checkpoint:
         _check_file("--checkpoint", args.checkpoint, replaced=True)
@@ -753,6 +786,35 @@ def build_parser() -> argparse.ArgumentParser:
                     help="output folder (default: %(default)s)")
     sm.add_argument("--json", action="store_true", help="machine-readable output")
     sm.set_defaults(func=cmd_simulate)
+
+    an = sub.add_parser(
+        "animate", help="an animated stick figure of the rider on a ring (GIF or MP4)",
+        description="Simulate the rider (default excitation, or the optimum of a saved "
+                    "optimization) and write an animation of the analysed revolution: pelvis, "
+                    "thigh, shank, foot, crank and ring, the muscle lines coloured by "
+                    "activation, and the crank-power trace. GIF through pillow; MP4 where "
+                    "ffmpeg is installed.",
+        epilog="examples:\n  chainopt animate rider.gif --paper 90\n"
+               "  chainopt animate q3.gif --library q-ring-ocp3 --frames 24 --fps 12\n"
+               "  chainopt animate opt.mp4 --from-result chainopt_output/optimize/result.json",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    an.add_argument("file", metavar="FILE", help="output file, .gif or .mp4")
+    _ring_options(an)
+    an.add_argument("--cadence", type=float, default=90.0, help="rpm (default: %(default)s)")
+    an.add_argument("--rider", help="an OpenSim .osim model of the gait2392 family")
+    an.add_argument("--from-result", metavar="RESULT_JSON",
+                    help="use the excitation (and ring) of a `chainopt optimize` result.json")
+    an.add_argument("--arm", choices=("free", "circular"), default="free",
+                    help="which optimum of --from-result (default: %(default)s)")
+    an.add_argument("--frames", type=int, default=36,
+                    help="frames per revolution (default: %(default)s)")
+    an.add_argument("--fps", type=float, default=15.0,
+                    help="frames per second (default: %(default)s)")
+    an.add_argument("--dpi", type=int, default=72, help="resolution (default: %(default)s)")
+    an.add_argument("--samples", type=int, default=144,
+                    help="recorded samples per revolution (default: %(default)s)")
+    an.add_argument("--json", action="store_true", help="machine-readable output")
+    an.set_defaults(func=cmd_animate)
 
     cp = sub.add_parser(
         "compare", help="rank rings, excitations re-optimized per ring",

@@ -147,6 +147,7 @@ class SimResult:
     stats: dict = field(default_factory=dict)
     ring: Chainring | None = None
     excitation_pattern: Excitation | None = None
+    rider: Rider | None = field(default=None, repr=False, compare=False)
 
     @property
     def energy_residual(self) -> float:
@@ -200,6 +201,17 @@ class SimResult:
                 "reading_error_percent": float(100.0 * (reading / true - 1.0)) if true else math.nan,
                 "mean_torque_Nm": tau_mean,
                 "true_from_samples_W": float(trap(tau * w, t) / T)}
+
+    def animate(self, path=None, **kw):
+        """A stick-figure animation of the analysed cycle: pelvis, thigh, shank, foot, crank and
+        ring, the muscle lines coloured by activation, and the crank-power trace; drawn with the
+        rider's own forward kinematics (:meth:`Rider.leg_points`).  Writes ``path`` (.gif with
+        pillow, .mp4 where ffmpeg is installed) if given; returns a
+        :class:`chainopt.animate.RiderAnimation`, which shows itself inline in a notebook.
+        Options: see :func:`chainopt.animate.animate`."""
+        from .animate import animate
+
+        return animate(self, path, **kw)
 
     def actuator(self, name: str) -> int:
         """Index of an actuator by name (e.g. 'VASLAT', 'GMAX')."""
@@ -416,4 +428,4 @@ def simulate(rider: Rider, ring: Chainring, excitation: Excitation | None = None
         leg_mean_power=np.array(info["mean_power"]), period=T, cadence_rpm=cadence_rpm,
         cycles=cycles, samples_per_cycle=max(spc, 1), energy=energy,
         actuator_names=rider.actuator_names, actuator_groups=rider.actuator_groups,
-        stats=stats, ring=ring, excitation_pattern=excitation)
+        stats=stats, ring=ring, excitation_pattern=excitation, rider=rider)
