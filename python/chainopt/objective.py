@@ -167,6 +167,8 @@ class Objective:
         self.ninaccurate = 0    # evaluations rejected for their energy residual (in nfail)
         self.limit = None      # hard cap on nfev (the run's max_evals)
         self.interrupt = False  # Ctrl-C seen (set by _sigint_stops)
+        self.stop = None  # an object with is_set() (threading.Event): set, it stops as Ctrl-C
+        self.on_eval = None  # called as on_eval(nfev, best power) after each evaluation
         self.time_grad = 0.0
         self.grad_times = []  # wall time of each successful gradient evaluation [s]
         self.best = (-math.inf, None)
@@ -191,6 +193,8 @@ class Objective:
         return None if self.limit is None else max(0, self.limit - self.nfev)
 
     def _admit(self, k: int) -> None:
+        if self.stop is not None and self.stop.is_set():
+            self.interrupt = True
         if self.interrupt:
             raise _Interrupted("interrupted (Ctrl-C)")
         if self.limit is not None and self.nfev + k > self.limit:
@@ -198,6 +202,8 @@ class Objective:
 
     def _record(self):
         self.trace.append((self.nfev, self.ngrad, time.perf_counter() - self.t0, self.best[0]))
+        if self.on_eval is not None:
+            self.on_eval(self.nfev, self.best[0])
 
     def _rings(self, X):
         """The rings argument of a batch call for the points X."""

@@ -48,7 +48,6 @@ from __future__ import annotations
 
 import math
 import os
-import sys
 import time
 from dataclasses import dataclass, field
 
@@ -71,6 +70,7 @@ from .objective import (CONVERGE_RTOL, DEFAULT_RTOL, FAILED, GRADIENT_MAX_STEPS,
                         _gradient, _guarded, _Interrupted, _sigint_stops, _stop_message,
                         check_cycles, gradient, path_kwargs, projected_gradient,
                         verify_power)
+from ._progress import Bar, interactive
 from ._nlopt import (MULTISTART, NLOPT_GLOBAL, NLOPT_GRADIENT, NLOPT_LOCAL,  # noqa: F401
                      _multistart, _nlopt_grad_run, _nlopt_run, ratio_constraint)
 
@@ -256,34 +256,18 @@ class OptResult:
         return float(self.nfev - self.ngrad + self.ngrad * self.grad_cost)
 
 
-class _Progress:
-    """A one-line progress report on stderr (terminal) or stdout (notebook)."""
+class _Progress(Bar):
+    """The run's tqdm bar (evaluations, best power); ``progress`` a callable instead: it is
+    called as ``progress(nfev, max_evals, best_W)`` after each evaluation."""
 
-    def __init__(self, total, label, enabled):
-        self.total, self.label, self.enabled = total, label, enabled
-        self.t0 = time.perf_counter()
-        self.last = 0.0
+    def __init__(self, total, label, progress):
+        self.report = progress if callable(progress) else None
+        super().__init__(total, label, bool(progress) and self.report is None)
 
     def __call__(self, nfev, fbest, x=None):
-        if not self.enabled:
-            return False
-        now = time.perf_counter()
-        if now - self.last < 0.5 and nfev < self.total:
-            return False
-        self.last = now
-        frac = min(1.0, nfev / max(self.total, 1))
-        bar = "#" * int(30 * frac)
-        el = now - self.t0
-        eta = el / frac - el if frac > 0 else float("nan")
-        stream = sys.stdout if "ipykernel" in sys.modules else sys.stderr
-        stream.write(f"\r{self.label} [{bar:30s}] {nfev}/{self.total} evals, best "
-                     f"{fbest:8.2f} W, {el:6.0f} s elapsed, ~{eta:5.0f} s left")
-        stream.flush()
-        return False
-
-    def close(self):
-        if self.enabled:
-            (sys.stdout if "ipykernel" in sys.modules else sys.stderr).write("\n")
+        if self.report is not None:
+            self.report(nfev, self.total, fbest)
+        return super().__call__(nfev, fbest)
 
 
 def sa_schedule(n: int, max_evals: int, chains: int = 2, temperatures: int = 12) -> dict:
@@ -573,7 +557,7 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free",
              atol: float | None = None, mode: str = "chainline", progress: bool | None = None,
              sa_options=None, cycles="steady", checkpoint=None, checkpoint_every: float = 30.0,
              resume: bool = False, ms_options=None, cv_options=None, max_ratio=None,
-             certify: bool = False) -> OptResult:
+             certify: bool = False, stop=None) -> OptResult:
     """Maximize the mean crank power of the analysed cycle over the excitation (and ring).
 
     ``ring``: ``"free"`` (the paper's 45 variables), ``"circular"`` or a fixed
@@ -645,6 +629,13 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free",
     :data:`chainopt.objective.RATIO_TOL` (relative) of it.  ``certify``: compute the
     certificate's projected gradient of methods other than ``"converge"`` (one gradient at the
     result, at most GRADIENT_RTOL, not counted in nfev) when the run has none there.
+
+    ``progress``: a tqdm bar of the evaluations (True; None: on a terminal or in a notebook
+    only), or a callable ``progress(nfev, max_evals, best_W)`` called after each evaluation (in
+    the thread that runs the optimization).  ``stop``: a :class:`threading.Event` (anything with
+    ``is_set()``); once set, the run stops at the end of the evaluation in flight and returns
+    the best point so far, as at Ctrl-C -- the way to stop a run from another thread (e.g. a
+    Stop button).
     """
     if not isinstance(rider, Rider):
         raise TypeError(f"rider must be a chainopt.Rider, got {type(rider).__name__}")
@@ -700,8 +691,10 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free",
     certify = V.boolean("certify", certify)
     V.choice("mode", mode, ("chainline", "paper"))
     cycles = check_cycles(cycles)
-    if progress is not None:
+    if progress is not None and not callable(progress):
         V.boolean("progress", progress)
+    if stop is not None and not callable(getattr(stop, "is_set", None)):
+        raise TypeError(f"stop must have an is_set() method (a threading.Event), got {stop!r}")
     _check_sa_options(sa_options)
     checkpoint_every = V.real("checkpoint_every", checkpoint_every, lo=0.0)
     if checkpoint is not None and not isinstance(checkpoint, (str, os.PathLike)):
@@ -760,8 +753,9 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free",
                                starts=tuple(StartEnd.from_dict(e)
                                             for e in done.get("starts", ())))
         if progress is None:
-            progress = sys.stderr.isatty() or "ipykernel" in sys.modules
+            progress = interactive()
         bar = _Progress(max_evals, f"{method} {cadence_rpm:g} rpm", progress)
+        obj.on_eval, obj.stop = bar, stop
         obj.limit = max_evals  # a hard cap for every method and stage
         with _sigint_stops(obj):
             t0 = time.perf_counter()

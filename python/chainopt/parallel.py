@@ -43,13 +43,12 @@ import itertools
 import math
 import multiprocessing
 import os
-import sys
-import time
 from collections.abc import Callable, Iterable, Mapping
 
 import numpy as np
 
 from .chainring import Chainring
+from ._progress import Bar
 from .errors import ChainoptError
 from .excitation import Excitation
 from .rider import Rider
@@ -107,18 +106,16 @@ def _make_executor(executor, ntasks):
     return executor, False
 
 
-class _Bar:
-    """progress=True: a one-line count of finished tasks on stderr."""
+class _Bar(Bar):
+    """progress=True: a tqdm bar of the finished tasks."""
 
     def __init__(self, total):
-        self.total, self.t0 = total, time.perf_counter()
+        super().__init__(total, "study", True, unit="task")
 
     def __call__(self, done, total):
-        el = time.perf_counter() - self.t0
-        sys.stderr.write(f"\rstudy: {done}/{total} tasks, {el:6.0f} s elapsed")
-        if done == total:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
+        super().__call__(done)
+        if done >= total:
+            self.close()
 
 
 def map_study(fn: Callable, tasks: Iterable, executor=None,
@@ -128,7 +125,7 @@ def map_study(fn: Callable, tasks: Iterable, executor=None,
     ``executor``: ``None``/``"processes"`` (local spawn process pool, one worker per core),
     ``"threads"``, ``"serial"``, or an executor object with ``submit`` (any
     :class:`concurrent.futures.Executor`, Dask's ``Client.get_executor()``, ...); an object
-    passed in is not shut down.  ``progress``: ``True`` for a count on stderr, or a callable
+    passed in is not shut down.  ``progress``: ``True`` for a tqdm bar, or a callable
     ``progress(done, total)`` called in the calling thread after each finished task.
 
     If a task raises, the remaining unstarted tasks are cancelled and the exception is raised
