@@ -13,7 +13,8 @@ Public API (SI units; angles in radians unless a name ends in ``_deg``):
 - :mod:`chainopt.rings` -- a library of commercial and published rings (``rings.get(key)``);
 - :mod:`chainopt.export` -- manufacturable SVG / DXF drawings of a ring;
 - :mod:`chainopt.joint_ranges` -- joint angles against published pedaling ranges;
-- :mod:`chainopt.plotting` -- figures;
+- :mod:`chainopt.plotting` -- figures; :meth:`SimResult.animate` -- the rider in motion;
+- :func:`explore` -- a live ring explorer in Jupyter (``pip install chainopt[jupyter]``);
 - :mod:`chainopt.parallel` -- parameter studies on any executor (process pool, threads, Dask).
 """
 
@@ -32,6 +33,7 @@ from . import study
 from . import report  # registers the study's report writers
 from . import parallel
 from . import export, joint_ranges, rings
+from .explorer import explore
 
 __version__ = "0.1.0"
 
@@ -63,6 +65,7 @@ __all__ = [
     "CrankKinematics",
     "concavity",
     "paper_optimum",
+    "explore",
     "export",
     "joint_ranges",
     "rings",
