@@ -408,6 +408,8 @@ class Explorer:
                 res = optimize(self.rider, cadence, ring=ring, method=self.method,
                                max_evals=self.budget, x0=x0, progress=progress,
                                stop=self._stop)
+            except KeyboardInterrupt:  # annealing stopped before its first evaluation
+                w["status"].value = "stopped before the first evaluation"
             except Exception as exc:
                 w["status"].value = (f"<span style='color:#b00'>optimization failed: "
                                      f"{type(exc).__name__}: {exc}</span>")
