@@ -1,4 +1,4 @@
-"""The command line, the plotting helpers and the notebooks (executed cell by cell)."""
+"""The command line, the plotting helpers and the notebooks (executed in a Jupyter kernel)."""
 
 import json
 import os
@@ -78,22 +78,30 @@ def _notebooks():
 
 
 @pytest.mark.parametrize("path", _notebooks(), ids=os.path.basename)
-def test_notebook_runs_and_is_stored_without_outputs(path, monkeypatch):
-    # as Jupyter runs it: from the notebooks/ folder; optimizations with a tiny budget
-    monkeypatch.chdir(os.path.dirname(path))
-    monkeypatch.setenv("CHAINOPT_NOTEBOOK_BUDGET", "12")
-    monkeypatch.setenv("MPLBACKEND", "Agg")
-    with open(path) as fh:
-        nb = json.load(fh)
-    ns = {"__name__": "__main__"}
-    for cell in nb["cells"]:
-        if cell["cell_type"] != "code":
-            continue
-        assert cell.get("outputs", []) == [] and cell.get("execution_count") is None
-        exec(compile("".join(cell["source"]), path, "exec"), ns)
-    import matplotlib.pyplot as plt
+def test_notebook_runs_in_a_kernel_and_is_stored_without_outputs(path, monkeypatch):
+    # as Jupyter runs it: every cell through an IPython kernel (display calls, magics and
+    # widgets included), from the notebooks/ folder, matplotlib's inline backend; the
+    # optimizations with a tiny budget; any cell's error fails the test
+    import nbformat
+    from nbclient import NotebookClient
 
-    plt.close("all")
+    nb = nbformat.read(path, as_version=4)
+    for cell in nb.cells:
+        if cell.cell_type == "code":
+            assert cell.get("outputs", []) == [] and cell.get("execution_count") is None
+    monkeypatch.setenv("CHAINOPT_NOTEBOOK_BUDGET", "12")
+    monkeypatch.delenv("MPLBACKEND", raising=False)
+    client = NotebookClient(nb, timeout=600, kernel_name="python3", allow_errors=False,
+                            resources={"metadata": {"path": os.path.dirname(path)}})
+    client.execute()
+    for cell in nb.cells:
+        for out in cell.get("outputs", []):
+            assert out.get("output_type") != "error", out
+    shown = {k for cell in nb.cells for out in cell.get("outputs", [])
+             for k in out.get("data", {})}
+    if os.path.basename(path) == "07_explore.ipynb":
+        # the explorer widget and the animation (an inline GIF) were displayed
+        assert "application/vnd.jupyter.widget-view+json" in shown and "text/html" in shown
 
 
 def test_optimize_command_writes_a_report(tmp_path, capsys):

@@ -14,8 +14,7 @@ import pytest  # noqa: E402
 
 import chainopt  # noqa: E402
 
-pytest.importorskip("ipywidgets")
-from chainopt.explorer import CUSTOM, Explorer  # noqa: E402
+from chainopt.explorer import CUSTOM, Explorer  # noqa: E402  (ipywidgets: the test extra)
 
 SPC = 36  # samples per cycle: the mean power does not depend on it (a work integral)
 
