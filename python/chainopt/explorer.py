@@ -80,7 +80,8 @@ class Explorer:
     ``ring`` (Chainring), ``cadence_rpm``, ``outline`` (n, 2) [m, crank at top dead centre],
     ``theta_deg`` and ``speed_ratio`` (omega / omega_c), ``cycle_deg``, ``crank_power`` [W] and
     ``crank_torque`` [N m] of the analysed cycle, ``mean_crank_power`` and
-    ``circular_power`` [W], ``error`` (text, or None).  Slider changes call it after
+    ``circular_power`` [W], ``accurate`` and ``energy_residual`` (:attr:`SimResult.accurate`;
+    an inaccurate cycle is flagged under the power), ``error`` (text, or None), ``latency`` [s].  Slider changes call it after
     ``debounce`` seconds of quiet (0: at once, in the caller's thread).
 
     :meth:`reoptimize` (the button) optimizes the excitation for the current ring with
@@ -264,6 +265,8 @@ class Explorer:
             d["crank_power"] = res.crank_power[c]
             d["crank_torque"] = res.crank_torque[c]
             d["mean_crank_power"] = res.mean_crank_power
+            d["accurate"] = res.accurate
+            d["energy_residual"] = res.energy_residual
         except (ChainoptError, ValueError) as exc:
             d["cycle_deg"] = d["crank_power"] = d["crank_torque"] = np.zeros(0)
             d["mean_crank_power"] = math.nan
@@ -359,8 +362,11 @@ class Explorer:
             return f"<b>no cycle</b>: {d['error']}"
         P, Pc = d["mean_crank_power"], d["circular_power"]
         gain = f" ({100 * (P / Pc - 1):+.2f} %)" if math.isfinite(Pc) and Pc else ""
+        note = ("" if d.get("accurate", True) else
+                f"<br><i>inaccurate here: the energy balance closes only to "
+                f"{d['energy_residual']:.1e} of the crank work</i>")
         return (f"mean crank power <b>{P:.1f} W</b>; circular ring {Pc:.1f} W{gain} at the same "
-                f"excitation, {d['cadence_rpm']:g} rpm")
+                f"excitation, {d['cadence_rpm']:g} rpm{note}")
 
     def update(self) -> dict:
         """Recompute from the controls and redraw (synchronously); returns :attr:`data`."""
