@@ -73,7 +73,7 @@ class RiderAnimation:
         self._q = q
         self.cmap = colormaps[cmap]
         self.figure = fig = Figure(figsize=figsize, dpi=dpi)
-        gs = fig.add_gridspec(1, 2, width_ratios=(0.62, 1.0), wspace=0.16, left=0.05,
+        gs = fig.add_gridspec(1, 2, width_ratios=(0.62, 1.0), wspace=0.45, left=0.01,
                               right=0.98, bottom=0.14, top=0.9)
         ax = self.ax_rider = fig.add_subplot(gs[0])
         axp = self.ax_power = fig.add_subplot(gs[1])
@@ -117,8 +117,8 @@ class RiderAnimation:
             self.artists["cranks"].insert(0, crank)
             self.artists["muscles"].insert(0, mus)
         sm = plt.cm.ScalarMappable(cmap=self.cmap, norm=plt.Normalize(0, 1))
-        cb = fig.colorbar(sm, ax=ax, location="left", fraction=0.04, pad=0.0, shrink=0.6)
-        cb.ax.set_title("activation", fontsize=7, loc="left")
+        cb = fig.colorbar(sm, ax=ax, location="right", fraction=0.05, pad=0.02, shrink=0.6)
+        cb.set_label("activation", fontsize=7, labelpad=1)
         cb.ax.tick_params(labelsize=7)
         self._title = ax.set_title("", fontsize=9)
         # the power trace over the analysed revolution
