@@ -88,6 +88,11 @@ def test_a_circle_on_the_sliders_is_the_circular_ring(ex):
 
 def test_library_rings_and_back_to_the_sliders(ex):
     w = ex.widgets
+    assert w["library"].value == "rn08-90" and ex.data["ring"] == chainopt.rings.get("rn08-90")
+    # a browser's slider sends back the library ring's orientation rounded to its step (91.8
+    # -> 92): the ring stays the library's
+    w["orientation"].value = round(w["orientation"].value)
+    assert w["library"].value == "rn08-90" and ex.data["ring"] == chainopt.rings.get("rn08-90")
     w["library"].value = "q-ring-ocp3"
     q3 = chainopt.rings.get("q-ring-ocp3")
     assert ex.data["ring"] == q3

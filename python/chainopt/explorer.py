@@ -132,7 +132,7 @@ class Explorer:
         self.last_optimization = None
         w = {}
         style = {"description_width": "90px"}
-        lay = widgets.Layout(width="330px")
+        lay = widgets.Layout(width="360px")
         labels = {"ratio": "ratio a/b", "orientation": "orientation", "n1": "n1", "n2": "n2",
                   "cadence": "cadence rpm"}
         for name, (lo, hi, step) in SLIDERS.items():
@@ -144,14 +144,14 @@ class Explorer:
         w["library"] = widgets.Dropdown(options=[CUSTOM] + list(self._library), value=key,
                                         description="ring", style=style, layout=lay)
         w["optimize"] = widgets.Button(description="Re-optimize excitation", icon="cogs",
-                                       layout=widgets.Layout(width="200px"))
+                                       layout=widgets.Layout(width="230px"))
         w["stop"] = widgets.Button(description="Stop", icon="stop", disabled=True,
                                    layout=widgets.Layout(width="90px"))
         w["progress"] = widgets.IntProgress(value=0, min=0, max=self.budget,
                                             description="evaluations", style=style,
-                                            layout=widgets.Layout(width="330px"))
-        w["power"] = widgets.HTML()
-        w["status"] = widgets.HTML()
+                                            layout=widgets.Layout(width="360px"))
+        w["power"] = widgets.HTML(layout=widgets.Layout(width="360px"))
+        w["status"] = widgets.HTML(layout=widgets.Layout(width="360px"))
         w["figure"] = widgets.Image(format="png")
         self.widgets = w
         self._set_sliders(ring)
@@ -162,8 +162,13 @@ class Explorer:
         w["stop"].on_click(lambda _b: self.stop())
         controls = widgets.VBox([w["library"]] + [w[n] for n in SLIDERS] +
                                 [w["power"], widgets.HBox([w["optimize"], w["stop"]]),
-                                 w["progress"], w["status"]])
-        self.app = widgets.HBox([controls, w["figure"]])
+                                 w["progress"], w["status"]],
+                                layout=widgets.Layout(min_width="370px", width="370px",
+                                                      flex="0 0 auto"))
+        w["figure"].layout = widgets.Layout(flex="1 1 auto", max_width="100%",
+                                            object_fit="contain")
+        self.app = widgets.HBox([controls, w["figure"]],
+                                layout=widgets.Layout(align_items="flex-start"))
         self._build_figure()
         self.update()
 
@@ -204,8 +209,13 @@ class Explorer:
     def _on_change(self, change) -> None:
         if self._quiet:
             return
-        if change["owner"] is not self.widgets["cadence"] and \
-                self.widgets["library"].value != CUSTOM:
+        owner = change["owner"]
+        shape = owner is not self.widgets["cadence"]
+        if shape and self.widgets["library"].value != CUSTOM:
+            # a browser's slider rounds a library ring's value to its step and sends it back:
+            # not a move of the user's
+            if abs(change["new"] - change["old"]) <= 0.5 * owner.step * (1 + 1e-9):
+                return
             self._quiet = True  # a shape slider moved: the ring is the sliders' now
             try:
                 self.widgets["library"].value = CUSTOM
