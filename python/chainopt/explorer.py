@@ -165,8 +165,9 @@ class Explorer:
                                  w["progress"], w["status"]],
                                 layout=widgets.Layout(min_width="370px", width="370px",
                                                       flex="0 0 auto"))
-        w["figure"].layout = widgets.Layout(flex="1 1 auto", max_width="100%",
-                                            object_fit="contain")
+        # shrinks with the page (a flex item's min-width is its content's unless set to 0)
+        w["figure"].layout = widgets.Layout(flex="1 1 auto", width="100%", min_width="0",
+                                            height="auto")
         self.app = widgets.HBox([controls, w["figure"]],
                                 layout=widgets.Layout(align_items="flex-start"))
         self._build_figure()
@@ -287,9 +288,9 @@ class Explorer:
     def _build_figure(self) -> None:
         from matplotlib.figure import Figure
 
-        fig = self.figure = Figure(figsize=(10.5, 3.5), dpi=self.dpi)
-        gs = fig.add_gridspec(1, 3, width_ratios=(0.8, 1, 1), wspace=0.38, left=0.03,
-                              right=0.93, bottom=0.16, top=0.88)
+        fig = self.figure = Figure(figsize=(10.5, 3.6), dpi=self.dpi)
+        gs = fig.add_gridspec(1, 3, width_ratios=(0.8, 1, 1), wspace=0.38, left=0.04,
+                              right=0.93, bottom=0.15, top=0.86)
         ax0, ax1, ax2 = (fig.add_subplot(gs[i]) for i in range(3))
         self.axes = (ax0, ax1, ax2)
         circ = Chainring.circular().outline_world(360, 0.0) * 1e3
@@ -305,9 +306,9 @@ class Explorer:
         ax0.set_xlim(-lim, lim)
         ax0.set_ylim(-lim, lim)
         ax0.set_aspect("equal")
-        ax0.set_title("ring, crank at top dead centre", fontsize=9)
+
         ax0.tick_params(labelsize=7)
-        ax0.set_xlabel("forward (mm)", fontsize=8)
+        ax0.set_xlabel("forward (mm); crank at top dead centre", fontsize=8)
         ax1.axhline(1.0, color="0.6", lw=0.7)
         (self._l_speed,) = ax1.plot([], [], color="C0", lw=1.5)
         ax1.set_xlim(0, 360)
@@ -345,7 +346,7 @@ class Explorer:
             r = ring.r_max * 1e3
             self._l_axis.set_data([-r * math.cos(ang), r * math.cos(ang)],
                                   [-r * math.sin(ang), r * math.sin(ang)])
-        self.axes[0].set_title(f"{ring.name or 'ring'}: ratio {ring.ratio:.3f}", fontsize=9)
+        self.axes[0].set_title(f"{ring.name or 'ring'}\nratio {ring.ratio:.3f}", fontsize=8)
         th = np.r_[d["theta_deg"], 360.0]
         v = np.r_[d["speed_ratio"], d["speed_ratio"][0]]
         self._l_speed.set_data(th, v)
