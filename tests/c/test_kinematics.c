@@ -112,9 +112,41 @@ static void test_rates(void) {
   }
 }
 
+/* co_leg_points: the drawn leg is the solved chain -- the hip at the seat, the spindle on the
+ * crank circle (the chain of spindle_world above), the shank and foot rigid, the pelvis origin
+ * at -hip of the pelvis frame */
+static void test_points(void) {
+  model.hip[0] = -0.07;
+  model.hip[1] = -0.066;
+  const double sf[2] = {model.calcn_in_talus[0] + model.spindle_in_calcn[0],
+                        model.calcn_in_talus[1] + model.spindle_in_calcn[1]};
+  for (int it = 0; it < 12; it++) {
+    const double th = it * CO_TEST_PI / 6, beta = 0.1 * it - 0.5;
+    double q[3], P[CO_LEG_NPOINTS][2], Sw[2];
+    CHECK(co_leg_kinematics(&model, th, 9.0, beta, 0.0, q, NULL) == 0);
+    co_leg_points(&model, q, P);
+    spindle_world(q, Sw);
+    CHECK_CLOSE(P[0][0], model.hip_world[0], 1e-15);
+    CHECK_CLOSE(P[0][1], model.hip_world[1], 1e-15);
+    CHECK_CLOSE(P[4][0], model.crank_length * sin(th), 1e-12);
+    CHECK_CLOSE(P[4][1], model.crank_length * cos(th), 1e-12);
+    CHECK_CLOSE(P[4][0], Sw[0], 1e-14);
+    CHECK_CLOSE(P[4][1], Sw[1], 1e-14);
+    CHECK_CLOSE(hypot(P[2][0] - P[1][0], P[2][1] - P[1][1]),
+                hypot(model.ankle_in_tibia[0], model.ankle_in_tibia[1]), 1e-14);
+    CHECK_CLOSE(hypot(P[4][0] - P[2][0], P[4][1] - P[2][1]), hypot(sf[0], sf[1]), 1e-14);
+    CHECK_CLOSE(hypot(P[3][0] - P[2][0], P[3][1] - P[2][1]),
+                hypot(model.calcn_in_talus[0], model.calcn_in_talus[1]), 1e-14);
+    CHECK_CLOSE(hypot(P[5][0] - P[0][0], P[5][1] - P[0][1]), hypot(model.hip[0], model.hip[1]),
+                1e-14);
+  }
+  model.hip[0] = model.hip[1] = 0.0;
+}
+
 int main(void) {
   setup();
   test_closure();
   test_rates();
+  test_points();
   return co_test_report("test_kinematics");
 }
