@@ -142,3 +142,34 @@ def test_cli_animate(tmp_path, capsys):
         main(["animate", str(tmp_path / "a.png")])
     assert e.value.code == 2
     assert ".gif or .mp4" in capsys.readouterr().err
+
+
+def test_muscle_lines_move_with_their_segments(sim, anim):
+    rider, res = sim
+    idx = rider.path_index()
+    L = lambda a, b: np.linalg.norm(a - b, axis=-1)  # noqa: E731
+    q = res.joint_angles[anim.sample, 0]
+    P = anim.points[:, 0]
+    sol = np.array([rider.core.path_points(idx["soleus_r"], qi) for qi in q])  # tibia, calcn
+    # the origin rides on the shank, the insertion on the foot: fixed distances (rounding only)
+    for pt, a, b in ((sol[:, 0], "knee", "ankle"), (sol[:, -1], "ankle", "spindle")):
+        for seg in (a, b):
+            d = L(pt, P[:, ROWS[seg]])
+            assert np.ptp(d) < 1e-12 * d.max()
+    # psoas over its wrap cylinder: the two tangent points lie on the circle, in the world frame
+    # x_w = hip_world + R(tilt) (c - hip) (the pelvis frame of Rider's docstring and the model)
+    w = rider.wraps["psoas_r"]
+    hip = np.array(rider.model["joints"]["hip"]["location_in_parent"][:2])
+    t = math.radians(rider.pelvis_tilt_deg)
+    rot = np.array([[math.cos(t), -math.sin(t)], [math.sin(t), math.cos(t)]])
+    c = np.array(rider.hip_world) + rot @ (np.array(w["center"]) - hip)
+    wrapped = 0
+    for qi in q:
+        pts = rider.core.path_points(idx["psoas_r"], qi)
+        n_plain = 3  # P1, P4, P5: the wrap removes P2 and P3
+        if len(pts) == n_plain + 2:
+            wrapped += 1
+            assert np.allclose(L(pts[1:3], c), w["radius"], rtol=1e-12)
+        else:
+            assert len(pts) == n_plain
+    assert wrapped > 0
