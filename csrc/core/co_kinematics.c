@@ -237,6 +237,7 @@ void co_leg_points(const co_model *m, const double q[3], double pts[CO_LEG_NPOIN
                                          {P.K[0], P.K[1]},
                                          {P.A[0], P.A[1]},
                                          {P.A[0] + c[0], P.A[1] + c[1]},
-                                         {P.A[0] + s[0], P.A[1] + s[1]}};
+                                         {P.A[0] + s[0], P.A[1] + s[1]},
+                                         {-m->hip[0], -m->hip[1]}};
   for (int i = 0; i < CO_LEG_NPOINTS; i++) co_pelvis_to_world(m, loc[i], pts[i]);
 }

@@ -287,7 +287,8 @@ static PyObject *Model_kinematics(ModelObject *self, PyObject *args) {
   return Py_BuildValue("(ddd)(ddd)", q[0], q[1], q[2], qd[0], qd[1], qd[2]);
 }
 
-/* Model.leg_points(q) -> (5, 2) array: hip, knee, ankle, heel, spindle, world frame [m] */
+/* Model.leg_points(q) -> (6, 2) array: hip, knee, ankle, heel, spindle, pelvis origin, world
+ * frame [m] */
 static PyObject *Model_leg_points(ModelObject *self, PyObject *arg) {
   double q[3];
   if (parse_q(arg, q)) return NULL;
@@ -491,8 +492,9 @@ static PyMethodDef Model_methods[] = {
     {"kinematics", (PyCFunction)Model_kinematics, METH_VARARGS,
      "kinematics(theta, omega, beta, beta_d) -> (q, qd) of the closed chain, or None."},
     {"leg_points", (PyCFunction)Model_leg_points, METH_O,
-     "leg_points(q) -> (5, 2) array [m]: hip, knee, ankle, heel (calcaneus origin) and pedal "
-     "spindle at joint angles q, world frame (x forward, y up, crank centre origin)."},
+     "leg_points(q) -> (6, 2) array [m]: hip, knee, ankle, heel (calcaneus origin), pedal "
+     "spindle and pelvis origin at joint angles q, world frame (x forward, y up, crank centre "
+     "origin)."},
     {"path_points", (PyCFunction)Model_path_points, METH_VARARGS,
      "path_points(p, q) -> (k, 2) array [m]: the points member path p passes through at q "
      "(wrap tangent points included), world frame."},

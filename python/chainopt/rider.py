@@ -538,12 +538,13 @@ class Rider:
         return np.array(res[0]) if res else np.full(3, np.nan)
 
     #: names of the rows of :meth:`leg_points`
-    LEG_POINTS = ("hip", "knee", "ankle", "heel", "spindle")
+    LEG_POINTS = ("hip", "knee", "ankle", "heel", "spindle", "pelvis")
 
     def leg_points(self, q) -> np.ndarray:
         """Points of one leg at joint angles q (hip, knee, ankle) [rad], the model's own forward
         kinematics (C core, ``co_leg_points``): rows :attr:`LEG_POINTS` -- hip centre, knee
-        (tibia origin), ankle centre, heel (calcaneus origin) and pedal spindle -- as (x, y)
+        (tibia origin), ankle centre, heel (calcaneus origin), pedal spindle and the pelvis
+        origin (fixed; the pelvis segment from it to the hip shows the tilt) -- as (x, y)
         [m] in the drive-side world frame (x forward, y up, origin at the crank centre).  At
         the joint angles of a simulation the spindle lies on the crank circle at the crank's
         angle (loop closure)."""

@@ -278,8 +278,9 @@ int co_leg_kinematics(const co_model *m, double theta, double omega, double beta
 
 /* Points of the leg for drawing, world frame (x forward, y up, origin at the crank centre) [m],
  * at joint angles q (open-chain forward kinematics, co_kinematics.c): pts[0] hip centre,
- * [1] knee (tibia origin), [2] ankle centre, [3] calcaneus origin (heel), [4] pedal spindle. */
-#define CO_LEG_NPOINTS 5
+ * [1] knee (tibia origin), [2] ankle centre, [3] calcaneus origin (heel), [4] pedal spindle,
+ * [5] pelvis origin (fixed; with the hip it shows the pelvis tilt). */
+#define CO_LEG_NPOINTS 6
 void co_leg_points(const co_model *m, const double q[3], double pts[CO_LEG_NPOINTS][2]);
 /* The points member path p passes through at joint angles q, world frame [m], in order: its
  * active points (conditional points by their exact range, as co_knee_crossing) and, where the
