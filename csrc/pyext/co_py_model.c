@@ -303,7 +303,7 @@ static PyObject *Model_leg_points(ModelObject *self, PyObject *arg) {
 static PyObject *Model_path_points(ModelObject *self, PyObject *args) {
   PyObject *oi, *oq;
   int idx;
-  double q[3], X[CO_MAX_PTS + 2][2];
+  double q[3], X[3 * CO_MAX_PTS][2];
   if (!PyArg_ParseTuple(args, "OO", &oi, &oq)) return NULL;
   if (parse_int(oi, "path", &idx) || parse_q(oq, q)) return NULL;
   if (idx < 0 || idx >= self->m->npath) {

@@ -285,7 +285,7 @@ void co_leg_points(const co_model *m, const double q[3], double pts[CO_LEG_NPOIN
 /* The points member path p passes through at joint angles q, world frame [m], in order: its
  * active points (conditional points by their exact range, as co_knee_crossing) and, where the
  * path wraps its cylinder, the two tangent points between them.  Returns the count (at most
- * CO_MAX_PTS + 2). */
+ * 3 CO_MAX_PTS: a point adds itself and at most two tangent points). */
 int co_path_points(const co_model *m, int p, const double q[3], double X[][2]);
 
 /* Musculotendon length of actuator k and its moment arms -dL/dq at joint angles q. */
