@@ -8,7 +8,7 @@ thread), over random changes of each slider in turn (ratio, orientation, n1, n2,
 cadence only every fifth change, so the circular ring's power, cached per cadence, is
 recomputed as often as a user moving that slider would).  Printed: the median, 90th percentile
 and maximum update time, and its parts (the simulation at the explorer's settings, the drawing);
-the debounce of the interactive path (0.25 s) comes on top.  No assertions.  Needs ipywidgets
+the debounce of the interactive path (0.15 s) comes on top.  No assertions.  Needs ipywidgets
 (pip install chainopt[jupyter]).
 """
 import argparse
@@ -65,7 +65,7 @@ def main():
           f"   p90 {q(lat, 90):6.1f} ms   max {max(lat) * 1e3:6.1f} ms")
     print(f"  of which the simulation              median {statistics.median(sims) * 1e3:6.1f} ms")
     print(f"  of which the drawing (PNG)           median {statistics.median(draws) * 1e3:6.1f} ms")
-    print("  plus the debounce of the interactive path: 250 ms after the last slider move")
+    print("  plus the debounce of the interactive path: 150 ms after the last slider move")
 
 
 if __name__ == "__main__":

@@ -93,7 +93,7 @@ class Explorer:
     def __init__(self, rider: Rider | None = None, *, excitation: Excitation | None = None,
                  result=None, arm: str = "free", ring: Chainring | str | None = None,
                  cadence_rpm: float = 90.0, method: str = "LN_BOBYQA", budget: int = 150,
-                 debounce: float = 0.25, samples_per_cycle: int = 72, dpi: int = 80):
+                 debounce: float = 0.15, samples_per_cycle: int = 72, dpi: int = 80):
         widgets = _require_ipywidgets()
         self.rider = Rider.default() if rider is None else rider
         if not isinstance(self.rider, Rider):
@@ -183,10 +183,13 @@ class Explorer:
         try:
             w = self.widgets
             ratio, phi = ring.a / ring.b, math.degrees(ring.phi)
-            if ratio < 1.0:  # the same shape with the axes swapped
+            if ratio < 1.0:
+                # eq. (2) with (a, b, n1, n2, phi) and with (b, a, n2, n1, phi + 90 deg) is the
+                # same curve (X and Y exchanged by the quarter turn; the shape is symmetric
+                # about both axes)
                 ratio, phi = 1.0 / ratio, phi + 90.0
             w["ratio"].value = float(np.clip(ratio, *SLIDERS["ratio"][:2]))
-            w["orientation"].value = float(phi % 180.0)
+            w["orientation"].value = float(phi % 180.0)  # eq. (2) is centrally symmetric
             w["n1"].value = float(np.clip(ring.n1 if ring.a >= ring.b else ring.n2,
                                           *SLIDERS["n1"][:2]))
             w["n2"].value = float(np.clip(ring.n2 if ring.a >= ring.b else ring.n1,
