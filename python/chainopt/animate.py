@@ -205,8 +205,10 @@ class RiderAnimation:
 
             anim = FuncAnimation(self.figure, self.draw_frame, frames=self.n_frames,
                                  interval=1000.0 / self.fps, blit=False)
+            # yuv420p (what players expect) needs even frame sizes: pad by a pixel if odd
             anim.save(path, writer=FFMpegWriter(fps=self.fps, codec="h264",
-                                                extra_args=["-pix_fmt", "yuv420p"]),
+                                                extra_args=["-pix_fmt", "yuv420p", "-vf",
+                                                            "pad=ceil(iw/2)*2:ceil(ih/2)*2"]),
                       dpi=self.dpi)
         else:
             from PIL import Image
