@@ -8,6 +8,13 @@ simulated annealing with its chains evaluated in one batch call on ``--threads``
 repeated with the same seed: median wall time of the whole study and of each optimization,
 evaluations per second, and the powers (identical in every repeat: the seed fixes the run).
 No assertions; run on an idle machine.
+
+    python bench/bench_optimize.py --certificate [--ring circular ellipse free] [--budget 3000]
+
+The time to a certificate: :func:`chainopt.optimize` with the default method ("converge":
+annealing starts, then gradient convergence) at ``--cadence`` on each ring kind, once: wall
+time, evaluations and gradients, the certificate (projected gradient, last restart's gain,
+starts within 0.1 % of the best) and every start's power.
 """
 import argparse
 import os
@@ -17,6 +24,7 @@ import time
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import chainopt  # noqa: E402
+import chainopt.study  # noqa: E402
 from chainopt.study import optimal_ring  # noqa: E402
 
 
@@ -27,7 +35,12 @@ def main():
     ap.add_argument("--cadence", type=float, default=90.0)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--method", default="sa")
+    ap.add_argument("--certificate", action="store_true",
+                    help="time the default method to its certificate instead")
+    ap.add_argument("--ring", nargs="+", default=["circular", "ellipse"])
     args = ap.parse_args()
+    if args.certificate:
+        return certificate(args)
     rider = chainopt.Rider.default()
     print(f"chainopt {chainopt.__version__}: quick study at {args.cadence:g} rpm, {args.method}, "
           f"{args.budget} evaluations per optimization, {args.threads} threads, median of "
@@ -51,6 +64,25 @@ def main():
     print(f"{'whole study':16s} {nfev:6d} {w:8.1f} {nfev / w:8.1f}   gain {st.gain_percent:+.2f} %"
           f" (ratio {st.free.ring.ratio:.3f})")
     print(f"repeats identical: {len(powers) == 1}")
+
+
+def certificate(args):
+    rider = chainopt.Rider.default()
+    budget = args.budget if args.budget != 400 else chainopt.study.REPRODUCE_BUDGET
+    print(f"chainopt {chainopt.__version__}: time to a certificate at {args.cadence:g} rpm, "
+          f"method converge, {budget} evaluations, {args.threads} threads")
+    print(f"{'ring':9s} {'wall s':>7s} {'evals':>6s} {'grads':>6s} {'W':>8s} {'proj.grad':>9s} "
+          f"{'last gain':>9s} {'agree':>6s} {'conv':>5s}  starts [W]")
+    for ring in args.ring:
+        t0 = time.perf_counter()
+        r = chainopt.optimize(rider, args.cadence, ring=ring, max_evals=budget, seed=0,
+                              progress=False, threads=args.threads)
+        w = time.perf_counter() - t0
+        c = r.certificate
+        starts = ", ".join(f"{e.mean_crank_power:.2f}" for e in r.starts)
+        print(f"{ring:9s} {w:7.1f} {r.nfev:6d} {r.ngrad:6d} {r.mean_crank_power:8.2f} "
+              f"{c.projected_gradient:9.2e} {c.last_gain:9.1e} {c.starts_agreeing}/{c.starts:<4} "
+              f"{str(c.converged):>5s}  {starts}")
 
 
 if __name__ == "__main__":

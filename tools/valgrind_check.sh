@@ -86,7 +86,7 @@ for rep in range(2):
     _core.passive_moments(1, np.tile(q, 4), np.zeros(12), 0.1)
     rejects(_core.passive_moments, 7, q, q, 0.1)
     # simulations: recorded, not recorded, failing, rejected; a batch on two threads
-    info, rec = _core.simulate(m, ring, exc, 90.0, cycles=1, rtol=1e-4, atol=1e-4,
+    info, rec = _core.simulate(m, ring, exc, 90.0, cycles=1, rtol=1e-4, atol=1e-4, one_leg=0,
                                samples_per_cycle=20)
     assert rec.shape[1] == 21 and np.isfinite(info["mean_power"]).all()
     _core.simulate(m, ring, exc, 90.0, cycles=1, rtol=1e-3, atol=1e-3, samples_per_cycle=0,
