@@ -8,14 +8,27 @@ import importlib.util
 import sys
 
 
+def in_kernel() -> bool:
+    """True when this code runs in a Jupyter kernel (IPython's shell has a kernel), not merely
+    when a module imported ipykernel."""
+    ip = sys.modules.get("IPython")
+    if ip is None:
+        return False
+    try:
+        shell = ip.get_ipython()
+    except Exception:  # noqa: BLE001 - an IPython without a usable shell: no kernel
+        return False
+    return shell is not None and getattr(shell, "kernel", None) is not None
+
+
 def interactive() -> bool:
     """True on a terminal or in a Jupyter kernel: where a bar shown by default is seen."""
-    return sys.stderr.isatty() or "ipykernel" in sys.modules
+    return sys.stderr.isatty() or in_kernel()
 
 
 def tqdm_class():
     """The tqdm class to use."""
-    if "ipykernel" in sys.modules and importlib.util.find_spec("ipywidgets") is not None:
+    if in_kernel() and importlib.util.find_spec("ipywidgets") is not None:
         from tqdm.auto import tqdm
     else:
         from tqdm import tqdm

@@ -39,7 +39,8 @@ GRADIENT_RTOL = 1e-6
 
 
 #: largest change of the foot angle over the analysed revolution [rad] of a design an optimizer
-#: accepts (larger: scored as failed, counted in ``nfail``).  A motion that drifts toward
+#: accepts on the default path, cycles="steady" (larger: scored as failed, counted in
+#: ``nfail``; its gradient stages keep the limit on their fixed revolutions).  A motion that drifts toward
 #: another orbit can hold its power for revolutions: a 90-rpm circular design of an annealing
 #: start drifted by 0.44-0.78 deg a revolution (7.7e-3 to 1.4e-2 rad) while its power stayed
 #: within 1e-4 from revolution 3 to 4, then fell by 2.5 % by revolution 10.  The committed
@@ -166,7 +167,9 @@ class Objective:
         self.cadence_rpm, self.rtol, self.atol, self.cycles, self.mode = (
             cadence_rpm, rtol, atol, check_cycles(cycles), mode)
         self.one_leg = False
-        self.drift_max = DRIFT_MAX
+        # on the default path only: a count of revolutions given is analysed as it is (one
+        # revolution from the initial state is a transient by definition)
+        self.drift_max = DRIFT_MAX if self.cycles == "steady" else None
         self._path = path_kwargs(self.cycles, drift_max=self.drift_max)
         self.threads = threads or os.cpu_count() or 1
         fixed = None if space.free_ring else space.fixed_ring()
