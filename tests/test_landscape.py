@@ -105,3 +105,21 @@ def test_landscape_and_ratio_figures(land, tmp_path):
     ax = plot_ratio_limits(fake, rings=[("ring A", Chainring.ellipse(1.15, 90))])
     assert len(ax.lines) == 2  # the cadence's line and the ring's mark
     plt.close(ax.figure)
+
+
+def test_report_writers(land, tmp_path):
+    from chainopt import report
+
+    L, _ = land
+    report.write_landscape(L, str(tmp_path))
+    md = (tmp_path / "landscape_90rpm.md").read_text()
+    assert "| 1.3 |" in md and "Best grid point" in md
+    assert json.load(open(tmp_path / "landscape_90rpm.json"))["power_W"] == L["power_W"]
+    assert (tmp_path / "landscape_90rpm.png").stat().st_size > 10000
+    rs = {"ring": "ellipse", "cadences": {"90.0": {
+        "limits": [1.0, 1.2], "gain_percent": [0.0, 1.5], "ratio": [1.0, 1.2],
+        "orientation_deg": [None, 95.0]}}}
+    report.write_ratio_limits(rs, str(tmp_path))
+    md = (tmp_path / "ratio_limits.md").read_text()
+    assert "+1.50 % (1.20, 95 deg)" in md and "q-ring" in md
+    assert (tmp_path / "ratio_limits.png").stat().st_size > 10000

@@ -99,6 +99,12 @@ CONVERGE = {"starts": 3, "global": "sa", "global_share": 0.5, "local": "LD_SLSQP
 GRADIENT_CYCLES = 4
 #: starts whose verified power is within this fraction of the best one's agree
 AGREE_TOL = 1e-3
+#: steps of the certifying line search, in the unit box of the bounds along the unit projected
+#: gradient: where the restarts gain less than gain_tol but the projected gradient is above
+#: pg_tol, the power's curvature can leave no first-order gain worth having (at a 90-rpm
+#: circular optimum: projected gradient 7.4e-3, predicted gain 7e-7 at a step of 1e-4 and a
+#: loss of 2.3 W at 1e-2); the point is converged when none of these steps gains gain_tol
+LINE_STEPS = (1e-4, 3e-4, 1e-3, 3e-3, 1e-2)
 
 
 
@@ -115,7 +121,9 @@ class Certificate:
     the stopping test held (method ``"converge"``: last gain < gain_tol and projected gradient
     < pg_tol; other methods: the projected gradient alone); ``rtol``: CVODE tolerance of the
     gradient; ``starts_agreeing`` of ``starts``: how many starts ended within
-    :data:`AGREE_TOL` (0.1 %) of the best power (None for one start's own certificate)."""
+    :data:`AGREE_TOL` (0.1 %) of the best power (None for one start's own certificate);
+    ``line_gain``: the best relative gain of the line search along the projected gradient that
+    certified the point (:data:`LINE_STEPS`; nan when none ran)."""
 
     projected_gradient: float = math.nan
     active_bounds: tuple = ()
@@ -125,12 +133,14 @@ class Certificate:
     rtol: float = math.nan
     starts_agreeing: int | None = None
     starts: int | None = None
+    line_gain: float = math.nan
 
     def as_dict(self) -> dict:
         return {"projected_gradient": self.projected_gradient,
                 "active_bounds": list(self.active_bounds), "last_gain": self.last_gain,
                 "rounds": self.rounds, "converged": self.converged, "rtol": self.rtol,
-                "starts_agreeing": self.starts_agreeing, "starts": self.starts}
+                "starts_agreeing": self.starts_agreeing, "starts": self.starts,
+                "line_gain": self.line_gain}
 
     @classmethod
     def from_dict(cls, d: dict) -> "Certificate":
@@ -141,7 +151,8 @@ class Certificate:
                    real(d.get("last_gain")), int(d.get("rounds", 0)),
                    bool(d.get("converged", False)), real(d.get("rtol")),
                    None if d.get("starts_agreeing") is None else int(d["starts_agreeing"]),
-                   None if d.get("starts") is None else int(d["starts"]))
+                   None if d.get("starts") is None else int(d["starts"]),
+                   real(d.get("line_gain")))
 
     def summary(self) -> str:
         """One line: the certificate's numbers."""
@@ -149,9 +160,11 @@ class Certificate:
                  f"; {self.starts_agreeing} of {self.starts} starts within "
                  f"{100 * AGREE_TOL:g} % of the best")
         bounds = ", ".join(self.active_bounds) or "none"
+        line = ("" if not math.isfinite(self.line_gain) else
+                f", best gain along the projected gradient {self.line_gain:.1e}")
         return (f"{'converged' if self.converged else 'NOT converged'}: projected gradient "
                 f"{self.projected_gradient:.2e}, last restart's gain {self.last_gain:.1e} "
-                f"({self.rounds} restarts), active bounds: {bounds}{agree}")
+                f"({self.rounds} restarts){line}, active bounds: {bounds}{agree}")
 
 
 @dataclass(frozen=True)
@@ -377,6 +390,30 @@ def _certify(obj, x, v, g, *, gain=math.nan, rounds=0, converged=None, pg_tol=No
     return Certificate(pg, active, gain, rounds, bool(converged), obj.rtol)
 
 
+def _line_probe(obj, x, v, g):
+    """(best relative gain, its point) of :data:`LINE_STEPS` along the projected gradient of
+    the power at x (components pushing into a bound they sit on zeroed; points beyond
+    max_ratio skipped)."""
+    lo, hi = obj.space.lower, obj.space.upper
+    w = hi - lo
+    gs = np.asarray(g, float) * w
+    held = ((x <= lo + 1e-12) & (gs < 0)) | ((x >= hi - 1e-12) & (gs > 0))
+    gs = np.where(held, 0.0, gs)
+    n = np.linalg.norm(gs)
+    best, xbest = -math.inf, None
+    if not n > 0:
+        return best, xbest
+    d = gs / n * w
+    for t in LINE_STEPS:
+        xt = np.clip(x + t * d, lo, hi)
+        if not obj.feasible(xt):
+            continue
+        vt = obj(xt)
+        if vt != FAILED and (vt - v) / abs(v) > best:
+            best, xbest = (vt - v) / abs(v), xt
+    return best, xbest
+
+
 def _value_grad_at(obj, x):
     """(power, gradient) at x: the objective's last gradient evaluation when it was at x,
     else a new one."""
@@ -433,6 +470,26 @@ def _converge_local(obj, xs, budget, cv, hist):
                         cert.projected_gradient < cv["pg_tol"]:
                     cert = _certify(obj, x, v, g, gain=gain, rounds=rounds, converged=True)
                     return x, v, cert, "converged"
+                if rounds >= 1 and gain < cv["gain_tol"] and g is not None and \
+                        stop_at - obj.nfev > len(LINE_STEPS):
+                    # the restarts stopped gaining with a gradient above pg_tol: certify by a
+                    # line search along it, or go on from its best point
+                    lg, xl = _line_probe(obj, x, v, g)
+                    if lg < cv["gain_tol"]:
+                        c = _certify(obj, x, v, g, gain=gain, rounds=rounds, converged=True)
+                        cert = Certificate(c.projected_gradient, c.active_bounds, c.last_gain,
+                                           c.rounds, True, c.rtol, line_gain=lg)
+                        return x, v, cert, ("converged: no step along the projected gradient "
+                                            f"gains {cv['gain_tol']:g} (best {lg:.1e})")
+                    v1, g1 = _value_grad_at(obj, xl)
+                    if v1 != FAILED:
+                        rounds += 1
+                        prev_gain, gain = gain, (v1 - v) / abs(v)
+                        x, g = _rescaled(obj, xl, v1, g1)
+                        v = v1
+                        cert = _certify(obj, x, v, g, gain=gain, rounds=rounds,
+                                        converged=False)
+                        continue
                 if rounds >= 1 and gain == 0.0:
                     # a restart from the same point with the same gradient repeats the round:
                     # one cut short by its budget gets twice the budget, else it is the end

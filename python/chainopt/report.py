@@ -532,3 +532,99 @@ def _reproduce_figures(rider, studies, sims, out):
 
 # the study module's names for the report functions (it never imports this module)
 study._register_report(write_report=write_report, reproduce=reproduce)
+
+
+# ---------------------------------------------------------------------------------------------
+# The power landscape of ellipses and the gain against the largest allowed ratio
+# ---------------------------------------------------------------------------------------------
+def commercial_rings() -> list:
+    """(label, ring) of the library's non-circular rings, for marking their ratios."""
+    from . import rings
+
+    return [(key, ring) for key, ring in rings.library().items() if not ring.is_circular]
+
+
+def write_landscape(land: dict, out: str, *, paper_ring=None) -> None:
+    """``out/landscape_<rpm>rpm.json`` and ``.png`` (:func:`chainopt.plotting.plot_landscape`)
+    and ``.md`` (the grid of gains, the best point, the certificates) of
+    :func:`chainopt.study.landscape`."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from .chainring import paper_optimum
+    from .plotting import plot_landscape
+
+    os.makedirs(out, exist_ok=True)
+    rpm = land["cadence_rpm"]
+    tag = os.path.join(out, f"landscape_{rpm:g}rpm")
+    _atomic_json(tag + ".json", land)
+    if paper_ring is None and int(round(rpm)) in PAPER_TABLE1:
+        paper_ring = paper_optimum(int(round(rpm)))
+    fig, ax = plt.subplots(figsize=(7.5, 5.2))
+    plot_landscape(land, ax, paper_ring=paper_ring)
+    fig.tight_layout()
+    fig.savefig(tag + ".png", dpi=110)
+    plt.close(fig)
+    G = np.asarray(land["gain_percent"], float)
+    conv = np.asarray(land["converged"], bool)
+    lines = [f"# Power landscape of ellipses at {rpm:g} rpm", "",
+             f"Gain [%] of each fixed ellipse over the circular optimum ({land['circular_W']:.2f} "
+             "W), the excitation re-optimized at every point by gradient convergence from the best "
+             "computed neighbour (`chainopt.study.landscape`); `*`: not certified (the restarts "
+             "stopped gaining, but the line search along the projected gradient did not run or "
+             "found a gain), `--`: every start failed.", "",
+             "| ratio \\ major axis [deg] | " + " | ".join(f"{o:g}" for o in land["orientations"])
+             + " |", "| --- |" + " --- |" * len(land["orientations"])]
+    for i, r in enumerate(land["ratios"]):
+        cells = ["--" if not np.isfinite(G[i, j]) else
+                 f"{G[i, j]:+.2f}" + ("" if conv[i, j] else "*")
+                 for j in range(G.shape[1])]
+        lines.append(f"| {r:g} | " + " | ".join(cells) + " |")
+    b = land["best"]
+    lines += ["", f"Best grid point: ratio {b['ratio']:g}, major axis {b['orientation_deg']:g} deg, "
+              f"{b['power_W']:.2f} W ({100 * (b['power_W'] / land['circular_W'] - 1):+.2f} %).",
+              f"{int(conv.sum())} of {conv.size} points certified; "
+              f"{int((~np.isfinite(G)).sum())} failed; {land['max_evals']} evaluations at most "
+              f"per point at rtol {land['rtol']:g}; {land['wall_time_s'] / 60:.1f} min."]
+    atomic_write_text(tag + ".md", "\n".join(lines) + "\n")
+
+
+def write_ratio_limits(rs: dict, out: str) -> None:
+    """``out/ratio_limits.json``, ``.png`` (:func:`chainopt.plotting.plot_ratio_limits`, the
+    library's commercial rings marked) and ``.md`` (the table) of
+    :func:`chainopt.study.ratio_limit_study`."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from .plotting import plot_ratio_limits
+
+    os.makedirs(out, exist_ok=True)
+    tag = os.path.join(out, "ratio_limits")
+    _atomic_json(tag + ".json", rs)
+    fig, ax = plt.subplots(figsize=(7.5, 4.8))
+    plot_ratio_limits(rs, ax, rings=commercial_rings())
+    fig.tight_layout()
+    fig.savefig(tag + ".png", dpi=110)
+    plt.close(fig)
+    cads = sorted(rs["cadences"], key=float)
+    lines = [f"# Gain against the largest allowed ratio ({rs['ring']})", "",
+             "Optimal ring under `max_ratio`, excitation and ring optimized by gradient "
+             "convergence from the previous limit's optimum (`chainopt.study.ratio_limit_study`): "
+             "gain [%] over the circular optimum, with the ratio and major axis reached.", "",
+             "| largest ratio | " + " | ".join(f"{float(c):g} rpm" for c in cads) + " |",
+             "| --- |" + " --- |" * len(cads)]
+    lims = rs["cadences"][cads[0]]["limits"]
+    for k, lim in enumerate(lims):
+        cells = []
+        for c in cads:
+            d = rs["cadences"][c]
+            g, r, o = d["gain_percent"][k], d["ratio"][k], d["orientation_deg"][k]
+            if g is None or not np.isfinite(g):
+                cells.append("--")
+            else:
+                cells.append(f"{g:+.2f} % ({r:.2f}" + (f", {o:.0f} deg)" if o is not None
+                                                         else ")"))
+        lines.append(f"| {lim:g} | " + " | ".join(cells) + " |")
+    lines += ["", "Commercial rings of the library, at their ratios: "
+              + ", ".join(f"{k} {ring.ratio:.3f}" for k, ring in commercial_rings()) + "."]
+    atomic_write_text(tag + ".md", "\n".join(lines) + "\n")

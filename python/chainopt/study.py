@@ -25,7 +25,7 @@ import numpy as np
 from ._checkpoint import atomic_write_text
 from . import _validate as V
 from . import joint_ranges
-from .errors import CheckpointError
+from .errors import CheckpointError, OptimizationError
 from .excitation import Excitation
 from .chainring import Chainring
 from .design import DesignSpace
@@ -595,6 +595,22 @@ def _warm_point(rider, cadence_rpm, ring, start: Excitation, *, max_evals, rtol,
             "active_bounds": list(c.active_bounds), "message": r.message}
 
 
+def _first_warm_point(rider, cadence_rpm, ring, starts, **kw) -> dict:
+    """:func:`_warm_point` from the first of ``starts`` whose optimization runs (a start can
+    fail on a ring it was not made for: the leg cannot follow, or the motion is not periodic);
+    a point with power nan and the reason when every start fails."""
+    why = ""
+    for exc in starts:
+        try:
+            return _warm_point(rider, cadence_rpm, ring, exc, **kw)
+        except OptimizationError as exc_:
+            why = str(exc_)
+    return {"power_W": math.nan, "ratio": ring.ratio, "orientation_deg": _orientation(ring),
+            "ring": ring_dict(ring), "excitation": None, "nfev": 0, "ngrad": 0,
+            "wall_time_s": 0.0, "projected_gradient": math.nan, "converged": False,
+            "active_bounds": [], "message": f"every start failed: {why}"}
+
+
 def _base_excitation(rider, cadence_rpm, start, max_evals, progress, seed=0):
     """The circular optimum the warm starts begin from: ``start`` (an Excitation, or a
     :class:`RingStudy`/:class:`OptResult` whose circular excitation is used) or a converged
@@ -660,15 +676,38 @@ def landscape(rider: Rider | None = None, cadence_rpm: float = 90.0, *,
         if k in points:
             continue
         near = [points[key(a, b)] for a, b in ((i - 1, j), (i + 1, j), (i, j - 1), (i, j + 1))
-                if 0 <= a < nr and 0 <= b < no and key(a, b) in points]
-        start_exc = (Excitation.from_vector(max(near, key=lambda p: p["power_W"])["excitation"])
-                     if near else exc0)
+                if 0 <= a < nr and 0 <= b < no and key(a, b) in points
+                and math.isfinite(points[key(a, b)]["power_W"])]
+        near.sort(key=lambda p: -p["power_W"])
+        starts = [Excitation.from_vector(p["excitation"]) for p in near] + [exc0]
         ring = (Chainring.ellipse(ratios[i], orientations[j]) if ratios[i] > 1.0
                 else Chainring.circular())
-        points[k] = _warm_point(rider, cadence_rpm, ring, start_exc, max_evals=max_evals,
-                                rtol=rtol, progress=progress)
+        points[k] = _first_warm_point(rider, cadence_rpm, ring, starts, max_evals=max_evals,
+                                      rtol=rtol, progress=progress)
         if checkpoint:
             _atomic_json(checkpoint, {"settings": settings, "points": points})
+    # a point that failed from the neighbours computed before it gets the others' excitations
+    # (the serpentine reaches a point's other neighbours later), twice over the grid
+    for _ in range(2):
+        for i, j in order:
+            k = key(i, j)
+            if math.isfinite(points[k]["power_W"]) or points[k].get("retried", 0) >= 2:
+                continue
+            near = [points[key(a, b)] for a, b in ((i - 1, j), (i + 1, j), (i, j - 1),
+                                                    (i, j + 1))
+                    if 0 <= a < nr and 0 <= b < no and key(a, b) in points
+                    and math.isfinite(points[key(a, b)]["power_W"])]
+            if not near:
+                continue
+            near.sort(key=lambda p: -p["power_W"])
+            ring = Chainring.ellipse(ratios[i], orientations[j])
+            tries = points[k].get("retried", 0) + 1
+            points[k] = _first_warm_point(
+                rider, cadence_rpm, ring, [Excitation.from_vector(p["excitation"]) for p in near],
+                max_evals=max_evals, rtol=rtol, progress=progress)
+            points[k]["retried"] = tries
+            if checkpoint:
+                _atomic_json(checkpoint, {"settings": settings, "points": points})
     P = np.array([[points[key(i, j)]["power_W"] for j in range(no)] for i in range(nr)])
     circle = [points[key(i, 0)]["power_W"] for i in range(nr) if ratios[i] == 1.0]
     p_circ = circle[0] if circle else math.nan
@@ -726,16 +765,19 @@ def ratio_limit_study(rider: Rider | None = None, cadences=(60.0, 90.0, 120.0), 
             k = f"{c:g}:{lim:g}"
             if k not in points:
                 if lim <= 1.0:
-                    p = _warm_point(rider, c, Chainring.circular(), prev_exc,
-                                    max_evals=max_evals, rtol=rtol, progress=progress)
+                    p = _first_warm_point(rider, c, Chainring.circular(), [prev_exc, base[c][0]],
+                                          max_evals=max_evals, rtol=rtol, progress=progress)
                 else:
-                    p = _warm_point(rider, c, prev_ring, prev_exc, max_evals=max_evals,
-                                    rtol=rtol, progress=progress, max_ratio=lim, kind=ring)
+                    p = _first_warm_point(rider, c, prev_ring, [prev_exc, base[c][0]],
+                                          max_evals=max_evals, rtol=rtol, progress=progress,
+                                          max_ratio=lim, kind=ring)
                 points[k] = p
                 if checkpoint:
                     _atomic_json(checkpoint, {"settings": settings, "points": points})
             p = points[k]
             rows.append(p)
+            if p["excitation"] is None:
+                continue  # every start failed: the next limit starts where this one did
             prev_exc = Excitation.from_vector(p["excitation"])
             rd = p["ring"]
             if p["ratio"] > 1.0 + 1e-9:
