@@ -441,9 +441,11 @@ def _check_done(d, name, n, lower, upper) -> None:
 def _check_certificate(d, name) -> None:
     """A convergence certificate (chainopt.optimize.Certificate.as_dict)."""
     need_keys(d, name, ("projected_gradient", "active_bounds", "last_gain", "rounds",
-                        "converged", "rtol", "starts_agreeing", "starts"))
+                        "converged", "rtol", "starts_agreeing", "starts"), ("line_gain",))
     for k in ("projected_gradient", "last_gain", "rtol"):
         need_real(d[k], f"{name}.{k}", nan=True)
+    if d.get("line_gain") is not None:
+        need_real(d["line_gain"], f"{name}.line_gain", nan=True)
     if not isinstance(d["active_bounds"], list) or \
             not all(isinstance(b, str) for b in d["active_bounds"]):
         raise Invalid(f"{name}.active_bounds is {_what(d['active_bounds'])}, expected a list of "

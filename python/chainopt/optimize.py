@@ -78,20 +78,26 @@ METHODS = ("converge", "sa", "pipeline", "multistart") + NLOPT_GLOBAL + NLOPT_LO
     NLOPT_GRADIENT
 #: the default method of :func:`optimize` and of the studies
 DEFAULT_METHOD = "converge"
-#: method "converge" (``cv_options``): ``starts`` independent starts (3 by default), the first
-#: from x0, the others from x0 + N(0, ``spread`` x range) (seeded, clipped to the bounds), each
-#: a global stage -- ``"sa"``: the paper's annealing with seed ``seed + k`` and the share
-#: ``global_share`` of the start's budget; ``"perturb"``: none -- then the gradient method
-#: ``local`` at CVODE rtol = atol
-#: ``rtol``, restarted (``round_evals`` evaluations a round) until the last restart gained less
-#: than ``gain_tol`` (relative) and the projected gradient (:func:`projected_gradient`) is below
-#: ``pg_tol``, or until two restarts in a row gained less than ``gain_tol`` (stalled), or the
-#: start's budget is spent.  pg_tol = gain_tol / 0.01: a step of 1 % of every range along the
-#: projected gradient would gain at most gain_tol to first order.  The starts share the budget
-#: evenly (what one leaves goes to the next); the best start is the result.
-CONVERGE = {"starts": 3, "global": "sa", "global_share": 0.5, "local": "LD_SLSQP",
+#: method "converge" (``cv_options``): ``starts`` starts (4 by default), the first from x0
+#: (default: :meth:`DesignSpace.effort_start`, full effort at the EMG timing), the others from
+#: x0 + N(0, ``spread`` x range) (seeded, clipped to the bounds); each a global stage --
+#: ``"perturb"`` (default): none, the perturbation is the global search; ``"sa"``: the paper's
+#: annealing with seed ``seed + k`` and the share ``global_share`` of the start's budget -- then
+#: the gradient method ``local`` at CVODE rtol = atol ``rtol``, restarted (``round_evals``
+#: evaluations a round) until the last restart gained less than ``gain_tol`` (relative) and
+#: either the projected gradient (:func:`projected_gradient`) is below ``pg_tol`` or no step of
+#: :data:`LINE_STEPS` along it gains ``gain_tol`` (the certifying line search), or until two
+#: restarts in a row gained less than ``gain_tol`` (stalled), or the start's budget is spent.
+#: pg_tol = gain_tol / 0.01: a step of 1 % of every range along the projected gradient would
+#: gain at most gain_tol to first order.  The starts share the budget evenly (what one leaves
+#: goes to the next); the best start is the result.  Measured at 90 rpm on the circle (the
+#: defaults but one start each): from the effort start 951.15 W; from 5 % perturbations 951.12,
+#: 951.14 and 774.54 W (seeds 1, 3, 4; the last stopped at the edge of the designs that
+#: simulate); from 10 % perturbations 951.01 and 766.26 W; annealing starts (3000 evaluations
+#: from the default excitation, then the gradient stage) ended at 820.9-897.5 W.
+CONVERGE = {"starts": 4, "global": "perturb", "global_share": 0.5, "local": "LD_SLSQP",
             "rtol": CONVERGE_RTOL, "round_evals": 40, "gain_tol": 1e-5, "pg_tol": 1e-3,
-            "spread": 0.1}
+            "spread": 0.05}
 #: revolutions of the gradient stages (of every gradient method) when ``cycles="steady"``: a
 #: fixed count of one leg where the symmetry holds, because steady cycles make the power jump
 #: (by up to 1e-4, the settling tolerance) where the count of revolutions changes with the
@@ -123,7 +129,7 @@ class Certificate:
     gradient; ``starts_agreeing`` of ``starts``: how many starts ended within
     :data:`AGREE_TOL` (0.1 %) of the best power (None for one start's own certificate);
     ``line_gain``: the best relative gain of the line search along the projected gradient that
-    certified the point (:data:`LINE_STEPS`; nan when none ran)."""
+    certified the point (:data:`LINE_STEPS`; None when none ran)."""
 
     projected_gradient: float = math.nan
     active_bounds: tuple = ()
@@ -133,7 +139,7 @@ class Certificate:
     rtol: float = math.nan
     starts_agreeing: int | None = None
     starts: int | None = None
-    line_gain: float = math.nan
+    line_gain: float | None = None
 
     def as_dict(self) -> dict:
         return {"projected_gradient": self.projected_gradient,
@@ -152,7 +158,7 @@ class Certificate:
                    bool(d.get("converged", False)), real(d.get("rtol")),
                    None if d.get("starts_agreeing") is None else int(d["starts_agreeing"]),
                    None if d.get("starts") is None else int(d["starts"]),
-                   real(d.get("line_gain")))
+                   None if d.get("line_gain") is None else float(d["line_gain"]))
 
     def summary(self) -> str:
         """One line: the certificate's numbers."""
@@ -160,7 +166,7 @@ class Certificate:
                  f"; {self.starts_agreeing} of {self.starts} starts within "
                  f"{100 * AGREE_TOL:g} % of the best")
         bounds = ", ".join(self.active_bounds) or "none"
-        line = ("" if not math.isfinite(self.line_gain) else
+        line = ("" if self.line_gain is None else
                 f", best gain along the projected gradient {self.line_gain:.1e}")
         return (f"{'converged' if self.converged else 'NOT converged'}: projected gradient "
                 f"{self.projected_gradient:.2e}, last restart's gain {self.last_gain:.1e} "
@@ -475,6 +481,9 @@ def _converge_local(obj, xs, budget, cv, hist):
                     # the restarts stopped gaining with a gradient above pg_tol: certify by a
                     # line search along it, or go on from its best point
                     lg, xl = _line_probe(obj, x, v, g)
+                    if xl is None:
+                        return x, v, cert, ("stalled at the edge of the designs that simulate: "
+                                            "every step along the projected gradient failed")
                     if lg < cv["gain_tol"]:
                         c = _certify(obj, x, v, g, gain=gain, rounds=rounds, converged=True)
                         cert = Certificate(c.projected_gradient, c.active_bounds, c.last_gain,
@@ -793,7 +802,10 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free",
             m == "converge" and cv["local"] == "LD_LBFGS")):
         raise ValueError("max_ratio needs a gradient method that takes constraints (LD_SLSQP "
                          "or LD_MMA), not LD_LBFGS")
-    x0 = space.circle_start() if x0 is None else space.check(x0, "x0")
+    if x0 is None:
+        x0 = space.effort_start() if m == "converge" else space.circle_start()
+    else:
+        x0 = space.check(x0, "x0")
     if sa_options and sa_options.get("vm") is not None and \
             np.shape(sa_options["vm"]) not in ((space.n,), ()):
         raise ValueError(f"sa_options['vm'] must have shape ({space.n},), got "
