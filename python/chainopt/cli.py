@@ -200,7 +200,7 @@ def cmd_demo(args) -> int:
 
     budget = args.budget
     print(f"\nQuick optimization at {cad:g} rpm (method {DEFAULT_METHOD}: "
-          f"{DEMO_CV_OPTIONS['starts']} starts of annealing, then gradient steps; {budget} "
+          f"{DEMO_CV_OPTIONS['starts']} starts, each converged by gradient steps; {budget} "
           "evaluations per optimization; `chainopt reproduce` runs the paper's full study):")
     st = optimal_ring(cadence_rpm=cad, method=DEFAULT_METHOD, max_evals=budget, seed=args.seed,
                       out=os.path.join(args.out, "optimize_90rpm"), cv_options=DEMO_CV_OPTIONS)
@@ -889,8 +889,8 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("--cadence", type=float, default=90.0, help="rpm (default: %(default)s)")
     o.add_argument("--rider", help="an OpenSim .osim model of the gait2392 family")
     o.add_argument("--method", default=DEFAULT_METHOD,
-                   help="converge (annealing starts, then gradient convergence with a "
-                        "certificate), sa (the paper's annealing), pipeline[:GLOBAL+LOCAL], "
+                   help="converge (starts at full effort and perturbations of it, each "
+                        "converged by gradient steps, with a certificate), sa (the paper's annealing), pipeline[:GLOBAL+LOCAL], "
                         "multistart[:LD_...], or an NLopt algorithm name (default: "
                         "%(default)s)")
     o.add_argument("--budget", type=int, default=0,
@@ -923,8 +923,9 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--cadences", type=float, nargs="+", default=[60.0, 90.0, 120.0])
     rp.add_argument("--rider", help="an OpenSim .osim model of the gait2392 family")
     rp.add_argument("--method", default=DEFAULT_METHOD,
-                    help="optimizer (default: %(default)s: annealing starts, then gradient "
-                         "convergence with a certificate)")
+                    help="optimizer (default: %(default)s: starts at full effort and "
+                         "perturbations of it, each converged by gradient steps, with a "
+                         "certificate)")
     rp.add_argument("--budget", type=int, default=0,
                     help=f"evaluations per optimization (default 3000; {QUICK_BUDGET} with "
                          "--quick)")

@@ -1,10 +1,12 @@
 """Optimize excitations (and the chainring shape) for maximal mean crank power
 (Rankin & Neptune 2008, sec. 2.3): ``optimize(rider, cadence_rpm, ring="free", method=...)``.
 
-The default method, ``"converge"`` (:data:`CONVERGE`), runs several starts (3: the paper's
-annealing with seeds ``seed``, ``seed + 1``, ...), each followed by ``LD_SLSQP`` on the CVODES
-gradient at rtol 1e-7, restarted until the last restart gains less than 1e-5 of the power and
-the projected gradient on the bounds is below 1e-3; the best start is the result, and every
+The default method, ``"converge"`` (:data:`CONVERGE`), runs several starts (4: full effort at
+the EMG timing, :meth:`DesignSpace.effort_start`, and seeded 5 % perturbations of it; the
+paper's annealing before each with ``cv_options={"global": "sa"}``), each converged by
+``LD_SLSQP`` on the CVODES gradient at rtol 1e-7, restarted until the last restart gains less
+than 1e-5 of the power and either the projected gradient on the bounds is below 1e-3 or no step
+along it gains 1e-5 (a certifying line search); the best start is the result, and every
 result carries a :class:`Certificate` (projected gradient, active bounds, last gain, starts
 within 0.1 % of the best) and the end point of every start (:class:`StartEnd`).
 ``ring="ellipse"`` optimizes an ellipse (a, b, phi; n1 = n2 = 1); ``max_ratio`` limits the

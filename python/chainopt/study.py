@@ -379,8 +379,9 @@ def region_work(res, regions=REGIONS, leg: int = 0) -> np.ndarray:
     return out
 
 
-#: the study's default optimizer: the package's default (annealing starts, then gradient
-#: convergence with a certificate; "pipeline:sa+LN_BOBYQA" was the committed study's)
+#: the study's default optimizer: the package's default (starts at full effort and
+#: perturbations of it, each converged by gradient steps, with a certificate;
+#: "pipeline:sa+LN_BOBYQA" was the earlier study's)
 REPRODUCE_METHOD = DEFAULT_METHOD
 #: default evaluations per optimization; with 3 seeds x 3 cadences x 3 optimizations and the
 #: time-constant sensitivity (2 x 3 more) the full study is 99 000 simulations: 98 min on 2
@@ -691,7 +692,7 @@ def landscape(rider: Rider | None = None, cadence_rpm: float = 90.0, *,
     for _ in range(2):
         for i, j in order:
             k = key(i, j)
-            if math.isfinite(points[k]["power_W"]) or points[k].get("retried", 0) >= 2:
+            if math.isfinite(points[k]["power_W"]):
                 continue
             near = [points[key(a, b)] for a, b in ((i - 1, j), (i + 1, j), (i, j - 1),
                                                     (i, j + 1))
@@ -701,10 +702,26 @@ def landscape(rider: Rider | None = None, cadence_rpm: float = 90.0, *,
                 continue
             near.sort(key=lambda p: -p["power_W"])
             ring = Chainring.ellipse(ratios[i], orientations[j])
-            tries = points[k].get("retried", 0) + 1
-            points[k] = _first_warm_point(
-                rider, cadence_rpm, ring, [Excitation.from_vector(p["excitation"]) for p in near],
-                max_evals=max_evals, rtol=rtol, progress=progress)
+            tries = points[k].get("retried", 0) + 1  # over every run that resumed
+            kw = dict(max_evals=max_evals, rtol=rtol, progress=progress)
+            p = _first_warm_point(rider, cadence_rpm, ring,
+                                  [Excitation.from_vector(q["excitation"]) for q in near], **kw)
+            if not math.isfinite(p["power_W"]):
+                # a bridge: the ellipse halfway from the best neighbour, optimized from its
+                # excitation, gives this point its start (a 10-deg step can take the foot
+                # beyond the leg's reach where 5 deg does not)
+                q = near[0]
+                qo = q["orientation_deg"] if q["orientation_deg"] is not None else orientations[j]
+                mid = Chainring.ellipse(0.5 * (q["ratio"] + ratios[i]),
+                                        0.5 * (qo + orientations[j]))
+                pm = _first_warm_point(rider, cadence_rpm, mid,
+                                       [Excitation.from_vector(q["excitation"])], **kw)
+                if math.isfinite(pm["power_W"]):
+                    p = _first_warm_point(rider, cadence_rpm, ring,
+                                          [Excitation.from_vector(pm["excitation"])], **kw)
+                    p["bridge"] = {"ratio": pm["ratio"], "orientation_deg": pm["orientation_deg"],
+                                   "power_W": pm["power_W"], "nfev": pm["nfev"]}
+            points[k] = p
             points[k]["retried"] = tries
             if checkpoint:
                 _atomic_json(checkpoint, {"settings": settings, "points": points})
