@@ -105,6 +105,8 @@ CONVERGE = {"starts": 4, "global": "perturb", "global_share": 0.5, "local": "LD_
 #: (by up to 1e-4, the settling tolerance) where the count of revolutions changes with the
 #: design, and a gradient method's line searches stall on such jumps; 4 is the paper's count
 GRADIENT_CYCLES = 4
+#: draws of a perturbed start of method "converge" that does not simulate, after the first
+START_REDRAWS = 3
 #: starts whose verified power is within this fraction of the best one's agree
 AGREE_TOL = 1e-3
 #: steps of the certifying line search, in the unit box of the bounds along the unit projected
@@ -604,6 +606,17 @@ def _converge(obj, space, x0, max_evals, seed, chains, sa_options, bar, cv, free
             obj.set_path(GRADIENT_CYCLES, one_leg=True)
         try:
             out = _converge_local(obj, xs, per - (obj.nfev - n0), cv, hist)
+            # a perturbed start that does not simulate (the leg cannot follow, or the motion
+            # is not periodic) is drawn again, up to START_REDRAWS times (seeded by the start)
+            redraw = np.random.default_rng([seed, k])
+            for _ in range(START_REDRAWS if perturb[k] is not None and
+                           cv["global"] == "perturb" else 0):
+                if out is not None or per - (obj.nfev - n0) < 2 or obj.interrupt:
+                    break
+                xs = np.clip(x0 + redraw.normal(0.0, cv["spread"], space.n)
+                             * (space.upper - space.lower), space.lower, space.upper)
+                if obj.feasible(xs):
+                    out = _converge_local(obj, xs, per - (obj.nfev - n0), cv, hist)
             pv = math.nan
             if out is not None:
                 try:  # on the gradient stage's path, as its certificate

@@ -396,6 +396,11 @@ def plot_landscape(land: dict, ax=None, *, paper_ring=None, levels: int = 14):
     cs = ax.contourf(O, R, G, levels=levels, cmap="viridis")
     ax.contour(O, R, G, levels=cs.levels, colors="k", linewidths=0.4, alpha=0.5)
     ax.figure.colorbar(cs, ax=ax, label="gain over the circular optimum [%]")
+    bad = ~np.isfinite(G)
+    if bad.any():
+        oo, rr = np.meshgrid(O, R)
+        ax.plot(oo[bad], rr[bad], "o", mfc="none", mec="0.4", ms=6,
+                label="every warm start failed (the leg could not follow)")
     b = land["best"]
     ax.plot(b["orientation_deg"], b["ratio"], "x", color="w", ms=10, mew=2,
             label=f"best grid point ({b['ratio']:.2f}, {b['orientation_deg']:.0f} deg)")

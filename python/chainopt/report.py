@@ -585,7 +585,9 @@ def write_landscape(land: dict, out: str, *, paper_ring=None) -> None:
               f"{b['power_W']:.2f} W ({100 * (b['power_W'] / land['circular_W'] - 1):+.2f} %).",
               f"{int(conv.sum())} of {conv.size} points certified; "
               f"{int((~np.isfinite(G)).sum())} failed; {land['max_evals']} evaluations at most "
-              f"per point at rtol {land['rtol']:g}; {land['wall_time_s'] / 60:.1f} min."]
+              f"per point at rtol {land['rtol']:g}; "
+              f"{sum(p.get('wall_time_s', 0.0) for p in land['points'].values()) / 60:.1f} min "
+              "of optimization at the grid points (one core; the bridges not counted)."]
     atomic_write_text(tag + ".md", "\n".join(lines) + "\n")
 
 

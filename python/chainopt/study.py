@@ -39,11 +39,10 @@ from .simulate import simulate
 #: 1000 it gained 2.8 % (seed 1: -0.1 %), in 2 min on 2 cores
 QUICK_BUDGET = 1000
 #: evaluations per optimization of ``chainopt demo`` and its method "converge" options: three
-#: starts of 150 evaluations (95 % annealing, then gradient steps at rtol 1e-6, where one
-#: gradient costs about 15 simulations), so that the demo stays within about 3 minutes on 2
-#: cores; its certificate says how far from converged it is
-DEMO_BUDGET = 450
-DEMO_CV_OPTIONS = {"starts": 3, "global_share": 0.95, "rtol": 1e-6, "round_evals": 5}
+#: starts of at most 300 evaluations, gradient steps at rtol 1e-6, so that the demo stays within
+#: about 3 minutes on 2 cores; its certificate says how far from converged it is
+DEMO_BUDGET = 900
+DEMO_CV_OPTIONS = {"starts": 3, "rtol": 1e-6}
 #: Rankin & Neptune (2008) Table 1: cadence -> (circular W, optimal W, % gain, ratio, orientation)
 PAPER_TABLE1 = {60: (834.6, 858.4, 2.9, 1.35, 84.9), 90: (997.4, 1027.4, 3.0, 1.29, 91.8),
                 120: (1022.8, 1052.8, 2.9, 1.24, 91.9)}
