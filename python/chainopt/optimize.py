@@ -60,7 +60,7 @@ from . import _core  # noqa: F401 - re-exported (tests and scripts replace the c
 from . import _validate as V
 from .anneal import anneal
 from .chainring import Chainring
-from .design import DesignSpace
+from .design import N_EXC, DesignSpace
 from .errors import AccuracyError, OptimizationError
 from .simulate import ENERGY_RESIDUAL_MAX, RTOL_MAX, check_tolerances
 from .excitation import Excitation
@@ -404,20 +404,39 @@ def _line_probe(obj, x, v, g):
     """(best relative gain, its point) of :data:`LINE_STEPS` along the projected gradient of
     the power at x (components pushing into a bound they sit on zeroed; points beyond
     max_ratio skipped)."""
-    lo, hi = obj.space.lower, obj.space.upper
+    space = obj.space
+    lo, hi = space.lower, space.upper
     w = hi - lo
     gs = np.asarray(g, float) * w
     held = ((x <= lo + 1e-12) & (gs < 0)) | ((x >= hi - 1e-12) & (gs > 0))
     gs = np.where(held, 0.0, gs)
+    if obj.max_ratio is not None:
+        # on the ratio limit: along it (the gradient's component across it removed)
+        cg = np.zeros(space.n)
+        c = ratio_constraint(space, obj.max_ratio, lo, hi)((x - lo) / w, cg)
+        if c > -1e-4 and gs @ cg > 0 and cg @ cg > 0:
+            gs = gs - (gs @ cg) / (cg @ cg) * cg
     n = np.linalg.norm(gs)
     best, xbest = -math.inf, None
     if not n > 0:
         return best, xbest
     d = gs / n * w
+    ring = slice(N_EXC, space.n)
     for t in LINE_STEPS:
         xt = np.clip(x + t * d, lo, hi)
         if not obj.feasible(xt):
-            continue
+            # the limit curves away from the step: the ring's part of it shortened until the
+            # ring is within the limit (bisection on the ring's share of the step)
+            a, b = 0.0, 1.0
+            for _ in range(30):
+                s_ = 0.5 * (a + b)
+                xs_ = xt.copy()
+                xs_[ring] = x[ring] + s_ * (xt[ring] - x[ring])
+                a, b = (s_, b) if obj.feasible(xs_) else (a, s_)
+            xt = xt.copy()
+            xt[ring] = x[ring] + a * (xt[ring] - x[ring])
+            if not obj.feasible(xt):
+                continue
         vt = obj(xt)
         if vt != FAILED and (vt - v) / abs(v) > best:
             best, xbest = (vt - v) / abs(v), xt
