@@ -301,3 +301,30 @@ def test_default_method_is_converge():
     assert inspect.signature(chainopt.optimize).parameters["method"].default == "converge"
     assert inspect.signature(study.optimal_ring).parameters["method"].default == "converge"
     assert study.REPRODUCE_METHOD == "converge" and CONVERGE["starts"] >= 3
+
+
+def test_certifying_line_search_stays_within_the_ratio_limit(rider, monkeypatch):
+    """On the ratio limit the line search steps along it: every step is evaluated (none is
+    beyond the limit), and each one's ring is within it."""
+    from chainopt.optimize import LINE_STEPS, _line_probe
+
+    space = DesignSpace(ring="ellipse")
+    x = space.circle_start()
+    x[N_EXC:] = (1.2, 1.0, 95.0)  # an ellipse of ratio 1.2, on the limit
+    obj = Objective(rider, 90, space, rtol=1e-5, atol=1e-5, cycles=1, max_ratio=1.2)
+    v, g = obj.value_and_grad(x)
+    assert space.ring_ratio(x) == pytest.approx(1.2, rel=1e-9)
+    seen = []
+    call = Objective.__call__
+
+    def spy(self, xx):
+        seen.append(np.array(xx))
+        return call(self, xx)
+
+    monkeypatch.setattr(Objective, "__call__", spy)
+    best, xb = _line_probe(obj, x, v, g)
+    assert len(seen) == len(LINE_STEPS)
+    assert xb is not None and math.isfinite(best)
+    for xx in seen:
+        assert space.ring_ratio(xx) <= 1.2 * (1 + 1e-6)
+        assert not np.array_equal(xx, x)
