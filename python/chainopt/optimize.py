@@ -103,8 +103,20 @@ CONVERGE = {"starts": 4, "global": "perturb", "global_share": 0.5, "local": "LD_
 #: revolutions of the gradient stages (of every gradient method) when ``cycles="steady"``: a
 #: fixed count of one leg where the symmetry holds, because steady cycles make the power jump
 #: (by up to 1e-4, the settling tolerance) where the count of revolutions changes with the
-#: design, and a gradient method's line searches stall on such jumps; 4 is the paper's count
+#: design, and a gradient method's line searches stall on such jumps.  The count is the
+#: paper's 4 up to 90 rpm and the same simulated time (2.67 s) above (:func:`gradient_cycles`):
+#: the foot's transient decays in time, not per revolution -- a 120-rpm circular optimum's foot
+#: angle still changed by 0.056 deg over the 4th revolution (shrinking by a factor 0.2 a
+#: revolution, a settling motion) and by 0.0025 deg over the 6th, so that 4 revolutions put it
+#: at the drift limit DRIFT_MAX (0.057 deg) and its neighbours beyond
 GRADIENT_CYCLES = 4
+GRADIENT_SECONDS = GRADIENT_CYCLES * 60.0 / 90.0
+
+
+def gradient_cycles(cadence_rpm: float) -> int:
+    """Revolutions of the gradient stages at ``cadence_rpm`` (:data:`GRADIENT_CYCLES`): 4, or
+    as many as last GRADIENT_SECONDS at higher cadences (6 at 120 rpm)."""
+    return max(GRADIENT_CYCLES, math.ceil(GRADIENT_SECONDS * cadence_rpm / 60.0 - 1e-9))
 #: draws of a perturbed start of method "converge" that does not simulate, after the first
 START_REDRAWS = 3
 #: starts whose verified power is within this fraction of the best one's agree
@@ -622,7 +634,7 @@ def _converge(obj, space, x0, max_evals, seed, chains, sa_options, bar, cv, free
         obj.reject_infeasible = False
         steady = obj.cycles == "steady"
         if steady:
-            obj.set_path(GRADIENT_CYCLES, one_leg=True)
+            obj.set_path(gradient_cycles(obj.cadence_rpm), one_leg=True)
         try:
             out = _converge_local(obj, xs, per - (obj.nfev - n0), cv, hist)
             # a perturbed start that does not simulate (the leg cannot follow, or the motion
@@ -848,7 +860,7 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free",
     obj = Objective(rider, cadence_rpm, space, rtol=rtol, atol=atol, threads=threads, mode=mode,
                     cycles=cycles, max_ratio=max_ratio)
     if only_grad and cycles == "steady":
-        obj.set_path(GRADIENT_CYCLES, one_leg=True)  # see GRADIENT_CYCLES
+        obj.set_path(gradient_cycles(obj.cadence_rpm), one_leg=True)  # see GRADIENT_CYCLES
     if x0 is not None and not obj.feasible(x0):
         raise ValueError(f"x0's ring has ratio {space.ring_ratio(x0):.4g}, beyond max_ratio = "
                          f"{max_ratio:g}")
@@ -926,7 +938,7 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free",
                         # tolerances) is not comparable with its values
                         obj.rtol, obj.atol = grad_rtol, grad_atol
                         if obj.cycles == "steady":
-                            obj.set_path(GRADIENT_CYCLES, one_leg=True)
+                            obj.set_path(gradient_cycles(obj.cadence_rpm), one_leg=True)
                         global_best, obj.best = obj.best, (-math.inf, None)
                         xl, msg2, ok = _nlopt_grad_run(loc, obj, start, space.lower, space.upper,
                                                        max_evals - obj.nfev, hist)
