@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import chainopt
-from chainopt import Chainring, paper_optimum, rings, simulate
+from chainopt import Chainring, Excitation, paper_optimum, rings, simulate
 
 import golden
 from chainopt.simulate import STEADY_CYCLES
@@ -113,4 +113,9 @@ def test_the_foot_angle_must_return_for_a_steady_revolution(rider):
                          drift_tol=0.0)
     assert never.cycles == 3 and not any(never.stats["steady"])
     with pytest.raises(chainopt.IntegrationError, match="not periodic"):
-        simulate(rider, ring, cadence_rpm=90, record=False, cycles=2, drift_max=1e-9)
+        chainopt._core.simulate(rider.core, ring.params, Excitation.default().vector, 90.0,
+                                cycles=3, samples_per_cycle=0, drift_max=1e-9, drift_decay=0.0)
+    # a change beyond drift_max that shrinks (here from 5.9 deg over the first revolution to
+    # 0.03 deg over the second) is a settling transient, not a failure
+    r2 = simulate(rider, ring, cadence_rpm=90, record=False, cycles=2, drift_max=1e-9)
+    assert 0.0 < abs(r2.stats["drift_deg"][0]) < 0.1

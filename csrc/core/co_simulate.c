@@ -295,11 +295,13 @@ static int leg_run_cycles(leg_run *r, const co_model *m, const co_crank *crank,
   const int steady = opt->cycles == 0;
   const int nrec = spc > 0 ? co_rec_rows(opt) : 0;
   const int width = CO_REC_WIDTH(na);
-  const int b0 = (spc == 0 && !steady) ? opt->cycles - 1 : 0; /* first boundary output */
+  /* first boundary output: without records, a fixed count looks at the last two revolutions
+   * only (the analysed one, and the one before for drift_decay) */
+  const int b0 = (spc == 0 && !steady) ? (opt->cycles >= 2 ? opt->cycles - 2 : 0) : 0;
   const int extra = (rec && spc > 0 && extra_half) ? spc / 2 : 0;
   double wprev[CO_MAX_ACT + 2] = {0}, wcur[CO_MAX_ACT + 2] = {0};
   double sprev[CO_NSENS] = {0}, scur[CO_NSENS] = {0};
-  double eprev = 0.0, pprev = NAN, bprev = 0.0;
+  double eprev = 0.0, pprev = NAN, bprev = 0.0, dprev = NAN;
   int have_prev = 0, b_end = -1;
   for (int k = 0;; k++) {
     const int b = spc > 0 ? k / spc : b0 + k;
@@ -375,12 +377,16 @@ static int leg_run_cycles(leg_run *r, const co_model *m, const co_crank *crank,
         res->cycles[leg] = b;
         res->steady[leg] = steady ? conv : 1;
         res->drift[leg] = db;
-        if (!(fabs(db) <= opt->drift_max)) {
+        /* beyond drift_max and not shrinking like a settling transient (the revolution
+         * before's change, when there was one, times drift_decay): not periodic */
+        if (!(fabs(db) <= opt->drift_max) &&
+            !(isfinite(dprev) && fabs(db) <= opt->drift_decay * fabs(dprev))) {
           status = co_seterr(err, errsz, CO_ERR_NONPERIODIC,
                              "%s leg: the motion is not periodic: the foot angle changed by %.3g "
-                             "deg over the analysed revolution (%d), beyond drift_max = %.3g deg",
+                             "deg over the analysed revolution (%d), beyond drift_max = %.3g deg, "
+                             "and not shrinking (%.3g deg over the revolution before)",
                              leg ? "left" : "right", db * 180 / CO_PI, b,
-                             opt->drift_max * 180 / CO_PI);
+                             opt->drift_max * 180 / CO_PI, dprev * 180 / CO_PI);
           return status;
         }
         res->crank_work[leg] = wcur[0] - wprev[0];
@@ -395,6 +401,7 @@ static int leg_run_cycles(leg_run *r, const co_model *m, const co_crank *crank,
         continue;
       }
       pprev = pb;
+      dprev = db;
     }
     memcpy(wprev, wcur, sizeof wprev);
     memcpy(sprev, scur, sizeof sprev);

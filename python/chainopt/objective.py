@@ -44,7 +44,11 @@ GRADIENT_RTOL = 1e-6
 #: another orbit can hold its power for revolutions: a 90-rpm circular design of an annealing
 #: start drifted by 0.44-0.78 deg a revolution (7.7e-3 to 1.4e-2 rad) while its power stayed
 #: within 1e-4 from revolution 3 to 4, then fell by 2.5 % by revolution 10.  The committed
-#: optima of docs/reproduce drift by at most 0.003 deg (5e-5 rad) at revolution 4.
+#: optima of docs/reproduce drift by at most 0.003 deg (5e-5 rad) at revolution 4.  A larger
+#: change that shrinks to at most ``_core.SIMOPT_DEFAULTS["drift_decay"]`` (0.7) of the
+#: revolution before's is a settling transient and passes: 120-rpm optima settle by a factor
+#: 0.2-0.43 a revolution and can still move 0.057 deg over the 6th, while the drifting design
+#: above changed by 0.48, 0.44, then 0.48 deg (factors 0.93 and 1.08).
 DRIFT_MAX = 1e-3
 
 

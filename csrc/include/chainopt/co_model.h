@@ -362,7 +362,10 @@ double co_muscle_equilibrium(const co_model *m, int k, double a, double lmt);
     "steady cycles: largest change of the foot angle over the last revolution [rad]")          \
   X(drift_max, double, REAL, HUGE_VAL, 0.0, HUGE_VAL, CC, 1, ALL,                              \
     "fail (not periodic) where the foot angle changes by more over the analysed revolution "   \
-    "[rad]; inf (default): no limit")
+    "[rad] and that change is not shrinking (drift_decay); inf (default): no limit")           \
+  X(drift_decay, double, REAL, 0.7, 0.0, 1.0, CC, 1, ALL,                                      \
+    "a foot-angle change beyond drift_max is a settling transient, not a failure, when it is "  \
+    "at most this fraction of the revolution before's")
 
 #define CO_SIMOPT_FIELD_(name, type, parse, def, lo, hi, bounds, when, kw, doc) type name;
 typedef struct co_simopts {
