@@ -751,7 +751,8 @@ def ratio_limit_study(rider: Rider | None = None, cadences=(60.0, 90.0, 120.0), 
     start, no annealing, at most ``max_evals`` evaluations) from the previous limit's optimum
     (a continuation in the limit; the first from the circular optimum, ``start`` = {cadence:
     Excitation, OptResult or RingStudy} or the default method's with ``base_evals``).
-    Answers "what does a 1.1, 1.2 or 1.3 ring give me?".  ``checkpoint``: a JSON file saved
+    Answers "what does a 1.1, 1.2 or 1.3 ring give me?".  The previous limit's optimum is
+    within every larger limit: where a run ends lower, it stands (``carried`` in the point).  ``checkpoint``: a JSON file saved
     after every point, resumed with the same settings.  Returns {"cadences": {rpm: {"limits",
     "power_W", "gain_percent", "ratio", "orientation_deg", "points"}}, ...}."""
     rider = _rider_arg(rider)
@@ -787,6 +788,13 @@ def ratio_limit_study(rider: Rider | None = None, cadences=(60.0, 90.0, 120.0), 
                     p = _first_warm_point(rider, c, prev_ring, [prev_exc, base[c][0]],
                                           max_evals=max_evals, rtol=rtol, progress=progress,
                                           max_ratio=lim, kind=ring)
+                if rows and math.isfinite(rows[-1]["power_W"]) and \
+                        not p["power_W"] >= rows[-1]["power_W"]:
+                    # the previous limit's optimum is within this limit too: a run that ended
+                    # lower (or failed) lost its way, and the previous optimum stands
+                    p = dict(rows[-1], carried=True,
+                             message=f"the previous limit's optimum stands (this limit's run "
+                                     f"ended at {p['power_W']:.2f} W: {p['message']})")
                 points[k] = p
                 if checkpoint:
                     _atomic_json(checkpoint, {"settings": settings, "points": points})
