@@ -1,7 +1,7 @@
 """Optimize excitations (and the chainring shape) for maximal mean crank power
 (Rankin & Neptune 2008, sec. 2.3): ``optimize(rider, cadence_rpm, ring="free", method=...)``.
 
-The default method, ``"converge"`` (:data:`CONVERGE`), runs several starts (4: full effort at
+The default method, ``"converge"`` (:data:`CONVERGE`), runs several starts (6: full effort at
 the EMG timing, :meth:`DesignSpace.effort_start`, and seeded 5 % perturbations of it; the
 paper's annealing before each with ``cv_options={"global": "sa"}``), each converged by
 ``LD_SLSQP`` on the CVODES gradient at rtol 1e-7, restarted until the last restart gains less
@@ -80,7 +80,7 @@ METHODS = ("converge", "sa", "pipeline", "multistart") + NLOPT_GLOBAL + NLOPT_LO
     NLOPT_GRADIENT
 #: the default method of :func:`optimize` and of the studies
 DEFAULT_METHOD = "converge"
-#: method "converge" (``cv_options``): ``starts`` starts (4 by default), the first from x0
+#: method "converge" (``cv_options``): ``starts`` starts (6 by default), the first from x0
 #: (default: :meth:`DesignSpace.effort_start`, full effort at the EMG timing), the others from
 #: x0 + N(0, ``spread`` x range) (seeded, clipped to the bounds); each a global stage --
 #: ``"perturb"`` (default): none, the perturbation is the global search; ``"sa"``: the paper's
@@ -96,8 +96,10 @@ DEFAULT_METHOD = "converge"
 #: defaults but one start each): from the effort start 951.15 W; from 5 % perturbations 951.12,
 #: 951.14 and 774.54 W (seeds 1, 3, 4; the last stopped at the edge of the designs that
 #: simulate); from 10 % perturbations 951.01 and 766.26 W; annealing starts (3000 evaluations
-#: from the default excitation, then the gradient stage) ended at 820.9-897.5 W.
-CONVERGE = {"starts": 4, "global": "perturb", "global_share": 0.5, "local": "LD_SLSQP",
+#: from the default excitation, then the gradient stage) ended at 820.9-897.5 W.  With 4
+#: starts, 2 to 4 of them agreed within 0.1 % (60 and 90 rpm, circle, free ring and ellipse),
+#: hence 6.
+CONVERGE = {"starts": 6, "global": "perturb", "global_share": 0.5, "local": "LD_SLSQP",
             "rtol": CONVERGE_RTOL, "round_evals": 40, "gain_tol": 1e-5, "pg_tol": 1e-3,
             "spread": 0.05}
 #: revolutions of the gradient stages (of every gradient method) when ``cycles="steady"``: a
