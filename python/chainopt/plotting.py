@@ -423,10 +423,19 @@ def plot_ratio_limits(study: dict, ax=None, *, rings=None):
     ax = _axes(ax)
     for k, (c, d) in enumerate(sorted(study["cadences"].items(), key=lambda kv: float(kv[0]))):
         ax.plot(d["limits"], d["gain_percent"], "o-", color=f"C{k}", label=f"{float(c):g} rpm")
-    for label, ring in rings or ():
-        ax.axvline(ring.ratio, color="0.6", lw=0.8, ls=":")
-        ax.annotate(label, (ring.ratio, 1.0), xycoords=("data", "axes fraction"),
-                    rotation=90, va="top", ha="right", fontsize=7, color="0.35")
+        pts = d.get("points") or []
+        open_ = [i for i, p in enumerate(pts) if not p.get("converged", True)]
+        if open_:
+            ax.plot(np.asarray(d["limits"])[open_], np.asarray(d["gain_percent"])[open_], "o",
+                    mfc="w", mec=f"C{k}", label=f"{float(c):g} rpm, not certified")
+    marked = sorted(rings or (), key=lambda lr: lr[1].ratio)
+    for label, ring in marked:
+        ax.axvline(ring.ratio, color="0.55", lw=0.8, ls=":")
+    if marked:
+        ax.text(0.02, 0.97, "rings on sale (dotted, ratio):\n" + "\n".join(
+            f"  {label} {ring.ratio:.2f}" for label, ring in marked), transform=ax.transAxes,
+            va="top", ha="left", fontsize=7, color="0.3",
+            bbox={"fc": "w", "ec": "0.8", "alpha": 0.9})
     ax.set_xlabel("largest allowed ratio Dmax / Dmin")
     ax.set_ylabel("gain over the circular optimum [%]")
     ax.set_title(f"Optimal {study['ring']} under a ratio limit", fontsize=10)

@@ -537,11 +537,17 @@ study._register_report(write_report=write_report, reproduce=reproduce)
 # ---------------------------------------------------------------------------------------------
 # The power landscape of ellipses and the gain against the largest allowed ratio
 # ---------------------------------------------------------------------------------------------
+#: the library's rings on sale (one Q-Ring: its OCP positions share the ratio), by key
+COMMERCIAL = ("q-ring-ocp3", "rotor-qxl", "absoluteblack-oval", "osymetric", "biopace")
+
+
 def commercial_rings() -> list:
-    """(label, ring) of the library's non-circular rings, for marking their ratios."""
+    """(label, ring) of the library's commercial rings (:data:`COMMERCIAL`), for marking their
+    ratios."""
     from . import rings
 
-    return [(key, ring) for key, ring in rings.library().items() if not ring.is_circular]
+    lib = rings.library()
+    return [(key.replace("-ocp3", ""), lib[key]) for key in COMMERCIAL if key in lib]
 
 
 def write_landscape(land: dict, out: str, *, paper_ring=None) -> None:
@@ -612,7 +618,9 @@ def write_ratio_limits(rs: dict, out: str) -> None:
     lines = [f"# Gain against the largest allowed ratio ({rs['ring']})", "",
              "Optimal ring under `max_ratio`, excitation and ring optimized by gradient "
              "convergence from the previous limit's optimum (`chainopt.study.ratio_limit_study`): "
-             "gain [%] over the circular optimum, with the ratio and major axis reached.", "",
+             "gain [%] over the circular optimum, with the ratio and major axis reached; `*`: "
+             "not certified, `=`: the previous limit's optimum stands (the run under this "
+             "limit ended lower).", "",
              "| largest ratio | " + " | ".join(f"{float(c):g} rpm" for c in cads) + " |",
              "| --- |" + " --- |" * len(cads)]
     lims = rs["cadences"][cads[0]]["limits"]
@@ -621,11 +629,14 @@ def write_ratio_limits(rs: dict, out: str) -> None:
         for c in cads:
             d = rs["cadences"][c]
             g, r, o = d["gain_percent"][k], d["ratio"][k], d["orientation_deg"][k]
+            pt = d["points"][k] if "points" in d else {}
+            mark = ("=" if pt.get("carried") else
+                    "" if pt.get("converged", True) else "*")
             if g is None or not np.isfinite(g):
                 cells.append("--")
             else:
-                cells.append(f"{g:+.2f} % ({r:.2f}" + (f", {o:.0f} deg)" if o is not None
-                                                         else ")"))
+                cells.append(f"{g:+.2f} %{mark} ({r:.2f}" + (f", {o:.0f} deg)" if o is not None
+                                                               else ")"))
         lines.append(f"| {lim:g} | " + " | ".join(cells) + " |")
     lines += ["", "Commercial rings of the library, at their ratios: "
               + ", ".join(f"{k} {ring.ratio:.3f}" for k, ring in commercial_rings()) + "."]
