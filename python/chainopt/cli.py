@@ -213,8 +213,8 @@ def cmd_demo(args) -> int:
     for label, r in (("circular", st.circular), ("optimal ring", st.free)):
         print("  " + textwrap.fill(f"certificate, {label}: {r.certificate.summary()}", 96,
                                    subsequent_indent="    "))
-        for note in r.bound_notes():
-            print(f"    on a bound: {note}")
+        for note in r.bound_summary():
+            print("  " + textwrap.fill(f"  on bounds: {note}", 96, subsequent_indent="      "))
     print("  (Rankin & Neptune 2008 at 90 rpm: 997.4 -> 1027.4 W, +3.0 %, ratio 1.29 at 91.8 deg)")
     _print_convergence_note(st)
     print(f"  report: {os.path.join(args.out, 'optimize_90rpm')}/")
@@ -560,8 +560,8 @@ def cmd_optimize(args) -> int:
     for label, r in (("circular", st.circular), ("optimal ring", st.free)):
         print("  " + textwrap.fill(f"certificate, {label}: {r.certificate.summary()}", 96,
                                    subsequent_indent="    "))
-        for note in r.bound_notes():
-            print(f"    on a bound: {note}")
+        for note in r.bound_summary():
+            print("  " + textwrap.fill(f"  on bounds: {note}", 96, subsequent_indent="      "))
     _print_convergence_note(st)
     print(f"  report: {args.out}/ (result.json, summary.md, optimal_ring.png, cycle_*.png)")
     return 0

@@ -183,7 +183,8 @@ class Certificate:
         agree = ("" if self.starts is None else
                  f"; {self.starts_agreeing} of {self.starts} starts within "
                  f"{100 * AGREE_TOL:g} % of the best")
-        bounds = ", ".join(self.active_bounds) or "none"
+        bounds = (", ".join(self.active_bounds) or "none") if len(self.active_bounds) <= 4 \
+            else f"{len(self.active_bounds)} (OptResult.bound_summary() names them)"
         line = ("" if self.line_gain is None else
                 f", best gain along the projected gradient {self.line_gain:.1e}")
         return (f"{'converged' if self.converged else 'NOT converged'}: projected gradient "
@@ -283,12 +284,23 @@ class OptResult:
             why = BOUND_NOTES.get(b)
             if why is None and b.split()[0].endswith(".A"):
                 why = "an excitation of 0 or 1 (physical)"
+            if why is None and b == f"{b.split()[0]} upper" and b.split()[0].endswith(".n"):
+                why = ("the block end of eq. 1's shapes (at n = 12 the burst falls from 0.87 A "
+                       "to 0.21 A within +-0.1 sigma of its edge; chainopt.excitation)")
             if why is None:
                 why = ("the requested ratio limit" if b.startswith("ratio") else
                        "a bound of the search space, not of the physics: the optimum may lie "
                        "beyond it")
             out.append(f"{b}: {why}")
         return out
+
+    def bound_summary(self) -> list:
+        """:meth:`bound_notes` grouped by reason: one line per reason, naming its bounds."""
+        groups = {}
+        for note in self.bound_notes():
+            name, why = note.split(": ", 1)
+            groups.setdefault(why, []).append(name)
+        return [f"{', '.join(names)}: {why}" for why, names in groups.items()]
 
     @property
     def sim_equivalents(self) -> float:

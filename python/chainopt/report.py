@@ -231,7 +231,7 @@ def _certificate_lines(label: str, r) -> list:
     c = r.certificate
     lines = [f"- **{label}** ({r.method}{'' if r.max_ratio is None else f', max_ratio {r.max_ratio:g}'}): "
              f"{c.summary()}"]
-    lines += [f"  - on a bound: {n}" for n in r.bound_notes()]
+    lines += [f"  - on bounds: {n}" for n in r.bound_summary()]
     if r.starts:
         lines += ["", "  | start (seed) | W | ratio | orientation deg | projected gradient | "
                   "last gain | evaluations | end |", "  | --- | --- | --- | --- | --- | --- | --- "
