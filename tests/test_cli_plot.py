@@ -115,7 +115,10 @@ def test_optimize_command_writes_a_report(tmp_path, capsys):
     # circular one
     first = d["circular_first"] or d["circular"]
     assert d["free"]["mean_crank_power_W"] >= first["mean_crank_power_W"]
-    assert d["free"]["certificate"]["starts"] == 3 and len(d["free"]["starts"]) == 3
+    from chainopt.optimize import CONVERGE
+
+    k = CONVERGE["starts"]
+    assert d["free"]["certificate"]["starts"] == k and len(d["free"]["starts"]) == k
     assert d["paper_table1"] == [997.4, 1027.4, 3.0, 1.29, 91.8]
     for f in ("result.json", "summary.md", "optimal_ring.png", "cycle_circular.png",
               "cycle_free.png"):

@@ -483,7 +483,8 @@ def compare_rings(rider, ring_list, cadence_rpm: float, *, budget: int, seed: in
     circular ring's optimum found with ``base_budget`` evaluations (default 4 x ``budget``) of
     ``method``.  From it each ring gets ``budget`` evaluations of ``ring_method`` (default
     ``LN_BOBYQA``: a local refinement, which is what a good common start needs; pass ``"sa"``
-    for annealing with small steps).  Returns dicts (key, name, power [W], gain over the circular
+    for annealing with small steps); a ring on which the common start does not simulate starts
+    from the default pattern.  Returns dicts (key, name, power [W], gain over the circular
     ring [%], power-meter reading [W] and its error [%], ratio, orientation [deg], evaluations,
     wall time [s], rank), best first.
 
@@ -519,10 +520,17 @@ def compare_rings(rider, ring_list, cadence_rpm: float, *, budget: int, seed: in
     for key, ring in ring_list:
         t0 = time.perf_counter()
         space = DesignSpace(ring)
-        x0 = space.encode(start)
         sa = {"vm_fraction": 0.05} if ring_method == "sa" else None
-        r = optimize(rider, cadence_rpm, ring=ring, method=ring_method, max_evals=budget,
-                     seed=seed + 1, x0=x0, threads=threads, progress=progress, sa_options=sa)
+        try:
+            r = optimize(rider, cadence_rpm, ring=ring, method=ring_method, max_evals=budget,
+                         seed=seed + 1, x0=space.encode(start), threads=threads,
+                         progress=progress, sa_options=sa)
+        except OptimizationError:
+            # the common start does not simulate on this ring (the leg cannot follow it, or
+            # the motion is not periodic): the default pattern instead
+            r = optimize(rider, cadence_rpm, ring=ring, method=ring_method, max_evals=budget,
+                         seed=seed + 1, x0=space.encode(Excitation.default()),
+                         threads=threads, progress=progress, sa_options=sa)
         _stop_if_interrupted(r)
         res = simulate(rider, ring, r.excitation, cadence_rpm=cadence_rpm, samples_per_cycle=360,
                        rtol=1e-6, atol=1e-6)
