@@ -384,11 +384,12 @@ def plot_passive_moments(rider, res=None, axes=None, models=("anderson", "riener
     return axes
 
 
-def plot_landscape(land: dict, ax=None, *, paper_ring=None, levels: int = 14):
+def plot_landscape(land: dict, ax=None, *, paper_ring=None, optimum_ring=None,
+                   levels: int = 14):
     """Contours of :func:`chainopt.study.landscape`: gain over the circular optimum [%] of
     ellipses against ratio and orientation of the major axis, the best grid point marked
     (x) and, when given, the paper's ring (a Chainring, e.g. ``chainopt.paper_optimum(90)``,
-    marked +).  Returns the axes."""
+    marked +) and the optimized ellipse (``optimum_ring``, marked *).  Returns the axes."""
     ax = _axes(ax)
     R = np.asarray(land["ratios"], float)
     O = np.asarray(land["orientations"], float)
@@ -404,6 +405,10 @@ def plot_landscape(land: dict, ax=None, *, paper_ring=None, levels: int = 14):
     b = land["best"]
     ax.plot(b["orientation_deg"], b["ratio"], "x", color="w", ms=10, mew=2,
             label=f"best grid point ({b['ratio']:.2f}, {b['orientation_deg']:.0f} deg)")
+    if optimum_ring is not None:
+        ax.plot(optimum_ring.orientation_deg, optimum_ring.ratio, "*", color="w", mec="k",
+                ms=13, label=f"optimal ellipse ({optimum_ring.ratio:.2f}, "
+                             f"{optimum_ring.orientation_deg:.1f} deg)")
     if paper_ring is not None:
         ax.plot(paper_ring.orientation_deg, paper_ring.ratio, "+", color="r", ms=12, mew=2,
                 label=f"Rankin & Neptune 2008 ({paper_ring.ratio:.2f}, "

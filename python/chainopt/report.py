@@ -550,7 +550,7 @@ def commercial_rings() -> list:
     return [(key.replace("-ocp3", ""), lib[key]) for key in COMMERCIAL if key in lib]
 
 
-def write_landscape(land: dict, out: str, *, paper_ring=None) -> None:
+def write_landscape(land: dict, out: str, *, paper_ring=None, optimum_ring=None) -> None:
     """``out/landscape_<rpm>rpm.json`` and ``.png`` (:func:`chainopt.plotting.plot_landscape`)
     and ``.md`` (the grid of gains, the best point, the certificates) of
     :func:`chainopt.study.landscape`."""
@@ -567,7 +567,7 @@ def write_landscape(land: dict, out: str, *, paper_ring=None) -> None:
     if paper_ring is None and int(round(rpm)) in PAPER_TABLE1:
         paper_ring = paper_optimum(int(round(rpm)))
     fig, ax = plt.subplots(figsize=(7.5, 5.2))
-    plot_landscape(land, ax, paper_ring=paper_ring)
+    plot_landscape(land, ax, paper_ring=paper_ring, optimum_ring=optimum_ring)
     fig.tight_layout()
     fig.savefig(tag + ".png", dpi=110)
     plt.close(fig)
