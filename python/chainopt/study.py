@@ -746,7 +746,7 @@ def landscape(rider: Rider | None = None, cadence_rpm: float = 90.0, *,
             "converged": [[points[key(i, j)]["converged"] for j in range(no)]
                           for i in range(nr)],
             "max_evals": max_evals, "rtol": rtol, "wall_time_s": time.perf_counter() - t0,
-            "points": points}
+            "start_excitation": settings["start"], "points": points}
 
 
 def ratio_limit_study(rider: Rider | None = None, cadences=(60.0, 90.0, 120.0), *,
@@ -822,4 +822,4 @@ def ratio_limit_study(rider: Rider | None = None, cadences=(60.0, 90.0, 120.0), 
                   "ratio": [r["ratio"] for r in rows],
                   "orientation_deg": [r["orientation_deg"] for r in rows], "points": rows}
     return {"ring": ring, "cadences": out, "max_evals": max_evals, "rtol": rtol,
-            "wall_time_s": time.perf_counter() - t0}
+            "wall_time_s": time.perf_counter() - t0, "start_excitation": settings["start"]}
