@@ -916,7 +916,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Circular and free-ring optima at each cadence; Table 1 and Figs. 3-7 of "
                     "Rankin & Neptune (2008) in a report folder.",
         epilog="examples:\n  chainopt reproduce --quick\n"
-               "  chainopt reproduce --out report            # the full study, about 1.5 h on 2 cores\n"
+               "  chainopt reproduce --out report            # the full study, about 1 h on 2 cores\n"
                "  chainopt reproduce --out report --resume   # continue a stopped study\n"
                "  chainopt reproduce --budget 6000 --seeds 2 --method sa --out report",
         formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -930,7 +930,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help=f"evaluations per optimization (default 3000; {QUICK_BUDGET} with "
                          "--quick)")
     rp.add_argument("--seeds", type=int, default=None,
-                    help="seeds per cadence (default 3; 1 with --quick)")
+                    help="seeds per cadence (default 1 for method converge, whose "
+                         "optimizations run several starts each, else 3; 1 with --quick)")
     rp.add_argument("--no-sensitivity", action="store_true",
                     help="skip the time-constant sensitivity at 90 rpm")
     rp.add_argument("--resume", action="store_true",
