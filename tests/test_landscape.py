@@ -49,13 +49,18 @@ def test_landscape_grid(land, rider):
     assert res.mean_crank_power == pytest.approx(p["power_W"], rel=3e-5)
 
 
-def test_landscape_resumes_from_its_checkpoint(land, rider):
+def test_landscape_resumes_from_its_checkpoint(land, rider, monkeypatch):
     L, ck = land
-    again = study.landscape(rider, 90, ratios=(1.0, 1.3), orientations=(80.0, 100.0),
-                            start=Excitation.default(), max_evals=3, progress=False,
-                            checkpoint=ck)
+
+    def no_run(*a, **k):
+        raise AssertionError("a point was optimized again")
+
+    with monkeypatch.context() as m:
+        m.setattr(study, "_warm_point", no_run)  # nothing is computed again
+        again = study.landscape(rider, 90, ratios=(1.0, 1.3), orientations=(80.0, 100.0),
+                                start=Excitation.default(), max_evals=3, progress=False,
+                                checkpoint=ck)
     assert again["power_W"] == L["power_W"]
-    assert again["wall_time_s"] < L["wall_time_s"]  # nothing computed again
     with pytest.raises(CheckpointError, match="other settings"):
         study.landscape(rider, 90, ratios=(1.0, 1.4), orientations=(80.0, 100.0),
                         start=Excitation.default(), max_evals=3, progress=False,
