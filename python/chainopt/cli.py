@@ -210,11 +210,7 @@ def cmd_demo(args) -> int:
     print(f"  optimal ring                         {st.free.mean_crank_power:7.1f} W "
           f"({st.gain_percent:+.2f} %): ratio {f.ratio:.3f}, major axis {ori}, n1 = {f.n1:.2f}, "
           f"n2 = {f.n2:.2f}")
-    for label, r in (("circular", st.circular), ("optimal ring", st.free)):
-        print("  " + textwrap.fill(f"certificate, {label}: {r.certificate.summary()}", 96,
-                                   subsequent_indent="    "))
-        for note in r.bound_summary():
-            print("  " + textwrap.fill(f"  on bounds: {note}", 96, subsequent_indent="      "))
+    _print_certificates(st)
     print("  (Rankin & Neptune 2008 at 90 rpm: 997.4 -> 1027.4 W, +3.0 %, ratio 1.29 at 91.8 deg)")
     _print_convergence_note(st)
     print(f"  report: {os.path.join(args.out, 'optimize_90rpm')}/")
@@ -557,14 +553,19 @@ def cmd_optimize(args) -> int:
     ori = "-" if f.is_circular else f"{f.orientation_deg:.1f} deg"
     print(f"  optimal ring: ratio {f.ratio:.3f}, major axis {ori}, n1 = {f.n1:.3f}, "
           f"n2 = {f.n2:.3f}")
+    _print_certificates(st)
+    _print_convergence_note(st)
+    print(f"  report: {args.out}/ (result.json, summary.md, optimal_ring.png, cycle_*.png)")
+    return 0
+
+
+def _print_certificates(st) -> None:
+    """The circular and optimal-ring certificates of a ring study, with their bound notes."""
     for label, r in (("circular", st.circular), ("optimal ring", st.free)):
         print("  " + textwrap.fill(f"certificate, {label}: {r.certificate.summary()}", 96,
                                    subsequent_indent="    "))
         for note in r.bound_summary():
             print("  " + textwrap.fill(f"  on bounds: {note}", 96, subsequent_indent="      "))
-    _print_convergence_note(st)
-    print(f"  report: {args.out}/ (result.json, summary.md, optimal_ring.png, cycle_*.png)")
-    return 0
 
 
 def cmd_reproduce(args) -> int:
@@ -890,7 +891,8 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("--rider", help="an OpenSim .osim model of the gait2392 family")
     o.add_argument("--method", default=DEFAULT_METHOD,
                    help="converge (starts at full effort and perturbations of it, each "
-                        "converged by gradient steps, with a certificate), sa (the paper's annealing), pipeline[:GLOBAL+LOCAL], "
+                        "converged by gradient steps, with a certificate), sa (the paper's "
+                        "annealing), pipeline[:GLOBAL+LOCAL], "
                         "multistart[:LD_...], or an NLopt algorithm name (default: "
                         "%(default)s)")
     o.add_argument("--budget", type=int, default=0,

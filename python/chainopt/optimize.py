@@ -48,6 +48,7 @@ run to exactly the result of an uninterrupted one (see :func:`optimize`).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import time
@@ -119,6 +120,17 @@ def gradient_cycles(cadence_rpm: float) -> int:
     """Revolutions of the gradient stages at ``cadence_rpm`` (:data:`GRADIENT_CYCLES`): 4, or
     as many as last GRADIENT_SECONDS at higher cadences (6 at 120 rpm)."""
     return max(GRADIENT_CYCLES, math.ceil(GRADIENT_SECONDS * cadence_rpm / 60.0 - 1e-9))
+
+
+def _use_gradient_path(obj) -> bool:
+    """Put the objective on the gradient stages' path (:data:`GRADIENT_CYCLES`) when it is on
+    the default one; True if it switched (``obj.set_path("steady")`` switches back)."""
+    if obj.cycles != "steady":
+        return False
+    obj.set_path(gradient_cycles(obj.cadence_rpm), one_leg=True)
+    return True
+
+
 #: draws of a perturbed start of method "converge" that does not simulate, after the first
 START_REDRAWS = 3
 #: starts whose verified power is within this fraction of the best one's agree
@@ -489,8 +501,6 @@ def _rescaled(obj, x, v, g):
         return xr, g
     g = np.array(g, float)
     if space.free_ring:
-        from .design import N_EXC
-
         s_ = math.sqrt(x[N_EXC] * x[N_EXC + 1])
         if not np.allclose(xr[N_EXC:N_EXC + 2] * s_, x[N_EXC:N_EXC + 2], rtol=1e-12):
             xr[N_EXC:N_EXC + 2] = x[N_EXC:N_EXC + 2]  # clipped: keep (a, b) as they were
@@ -534,9 +544,9 @@ def _converge_local(obj, xs, budget, cv, hist):
                         return x, v, cert, ("stalled at the edge of the designs that simulate: "
                                             "every step along the projected gradient failed")
                     if lg < cv["gain_tol"]:
-                        c = _certify(obj, x, v, g, gain=gain, rounds=rounds, converged=True)
-                        cert = Certificate(c.projected_gradient, c.active_bounds, c.last_gain,
-                                           c.rounds, True, c.rtol, line_gain=lg)
+                        cert = dataclasses.replace(
+                            _certify(obj, x, v, g, gain=gain, rounds=rounds, converged=True),
+                            line_gain=lg)
                         return x, v, cert, ("converged: no step along the projected gradient "
                                             f"gains {cv['gain_tol']:g} (best {lg:.1e})")
                     v1, g1 = _value_grad_at(obj, xl)
@@ -646,9 +656,7 @@ def _converge(obj, space, x0, max_evals, seed, chains, sa_options, bar, cv, free
         obj.rtol = obj.atol = cv["rtol"]
         obj.best = (-math.inf, None)
         obj.reject_infeasible = False
-        steady = obj.cycles == "steady"
-        if steady:
-            obj.set_path(gradient_cycles(obj.cadence_rpm), one_leg=True)
+        steady = _use_gradient_path(obj)
         try:
             out = _converge_local(obj, xs, per - (obj.nfev - n0), cv, hist)
             # a perturbed start that does not simulate (the leg cannot follow, or the motion
@@ -873,8 +881,8 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free",
     threads = threads or os.cpu_count() or 1
     obj = Objective(rider, cadence_rpm, space, rtol=rtol, atol=atol, threads=threads, mode=mode,
                     cycles=cycles, max_ratio=max_ratio)
-    if only_grad and cycles == "steady":
-        obj.set_path(gradient_cycles(obj.cadence_rpm), one_leg=True)  # see GRADIENT_CYCLES
+    if only_grad:
+        _use_gradient_path(obj)
     if x0 is not None and not obj.feasible(x0):
         raise ValueError(f"x0's ring has ratio {space.ring_ratio(x0):.4g}, beyond max_ratio = "
                          f"{max_ratio:g}")
@@ -951,8 +959,7 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free",
                         # global stage's best value (a maximum over evaluations at looser
                         # tolerances) is not comparable with its values
                         obj.rtol, obj.atol = grad_rtol, grad_atol
-                        if obj.cycles == "steady":
-                            obj.set_path(gradient_cycles(obj.cadence_rpm), one_leg=True)
+                        _use_gradient_path(obj)
                         global_best, obj.best = obj.best, (-math.inf, None)
                         xl, msg2, ok = _nlopt_grad_run(loc, obj, start, space.lower, space.upper,
                                                        max_evals - obj.nfev, hist)

@@ -29,7 +29,8 @@ from .errors import CheckpointError, OptimizationError
 from .excitation import Excitation
 from .chainring import Chainring
 from .design import DesignSpace
-from .optimize import DEFAULT_METHOD, Certificate, OptResult, StartEnd, optimize
+from .optimize import (DEFAULT_METHOD, GRADIENT_RTOL, Certificate, OptResult, StartEnd,
+                       optimize)
 from .rider import Rider
 from .simulate import simulate
 
@@ -663,7 +664,6 @@ def landscape(rider: Rider | None = None, cadence_rpm: float = 90.0, *,
                     for i, v in enumerate(_sequence_arg("orientations", orientations))]
     max_evals = V.integer("max_evals", max_evals, lo=1)
     base_evals = V.integer("base_evals", base_evals, lo=1)
-    from .optimize import GRADIENT_RTOL
     rtol = GRADIENT_RTOL if rtol is None else V.real("rtol", rtol, lo=0, lo_open=True, hi=0.1)
     t0 = time.perf_counter()
     exc0, _ = _base_excitation(rider, cadence_rpm, start, base_evals, progress)
@@ -675,6 +675,13 @@ def landscape(rider: Rider | None = None, cadence_rpm: float = 90.0, *,
     def key(i, j):
         return f"{i},{j}" if ratios[i] > 1.0 else f"{i},0"
 
+    def computed_neighbours(i, j):
+        """The finished points beside (i, j), best first."""
+        near = [points[key(a, b)] for a, b in ((i - 1, j), (i + 1, j), (i, j - 1), (i, j + 1))
+                if 0 <= a < nr and 0 <= b < no and key(a, b) in points
+                and math.isfinite(points[key(a, b)]["power_W"])]
+        return sorted(near, key=lambda p: -p["power_W"])
+
     order = []
     for i in range(nr):
         js = range(no) if i % 2 == 0 else range(no - 1, -1, -1)
@@ -683,10 +690,7 @@ def landscape(rider: Rider | None = None, cadence_rpm: float = 90.0, *,
         k = key(i, j)
         if k in points:
             continue
-        near = [points[key(a, b)] for a, b in ((i - 1, j), (i + 1, j), (i, j - 1), (i, j + 1))
-                if 0 <= a < nr and 0 <= b < no and key(a, b) in points
-                and math.isfinite(points[key(a, b)]["power_W"])]
-        near.sort(key=lambda p: -p["power_W"])
+        near = computed_neighbours(i, j)
         starts = [Excitation.from_vector(p["excitation"]) for p in near] + [exc0]
         ring = (Chainring.ellipse(ratios[i], orientations[j]) if ratios[i] > 1.0
                 else Chainring.circular())
@@ -701,13 +705,9 @@ def landscape(rider: Rider | None = None, cadence_rpm: float = 90.0, *,
             k = key(i, j)
             if math.isfinite(points[k]["power_W"]):
                 continue
-            near = [points[key(a, b)] for a, b in ((i - 1, j), (i + 1, j), (i, j - 1),
-                                                    (i, j + 1))
-                    if 0 <= a < nr and 0 <= b < no and key(a, b) in points
-                    and math.isfinite(points[key(a, b)]["power_W"])]
+            near = computed_neighbours(i, j)
             if not near:
                 continue
-            near.sort(key=lambda p: -p["power_W"])
             ring = Chainring.ellipse(ratios[i], orientations[j])
             tries = points[k].get("retried", 0) + 1  # over every run that resumed
             kw = dict(max_evals=max_evals, rtol=rtol, progress=progress)
@@ -760,8 +760,8 @@ def ratio_limit_study(rider: Rider | None = None, cadences=(60.0, 90.0, 120.0), 
     (a continuation in the limit; the first from the circular optimum, ``start`` = {cadence:
     Excitation, OptResult or RingStudy} or the default method's with ``base_evals``).
     Answers "what does a 1.1, 1.2 or 1.3 ring give me?".  The previous limit's optimum is
-    within every larger limit: where a run ends lower, it stands (``carried`` in the point).  ``checkpoint``: a JSON file saved
-    after every point, resumed with the same settings.  Returns {"cadences": {rpm: {"limits",
+    within every larger limit: where a run ends lower, it stands (``carried`` in the point).
+    ``checkpoint``: a JSON file saved after every point, resumed with the same settings.  Returns {"cadences": {rpm: {"limits",
     "power_W", "gain_percent", "ratio", "orientation_deg", "points"}}, ...}."""
     rider = _rider_arg(rider)
     cadences = _cadences_arg("cadences", cadences)
@@ -769,7 +769,6 @@ def ratio_limit_study(rider: Rider | None = None, cadences=(60.0, 90.0, 120.0), 
                     for i, v in enumerate(_sequence_arg("limits", limits)))
     V.choice("ring", ring, ("ellipse", "free"))
     max_evals = V.integer("max_evals", max_evals, lo=1)
-    from .optimize import GRADIENT_RTOL
     rtol = GRADIENT_RTOL if rtol is None else V.real("rtol", rtol, lo=0, lo_open=True, hi=0.1)
     start = start or {}
     if not isinstance(start, dict):
