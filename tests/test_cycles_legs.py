@@ -108,7 +108,8 @@ def test_the_foot_angle_must_return_for_a_steady_revolution(rider):
     # the default excitation on the circle: 0.031 deg from revolution 1 to 2, 1e-4 deg from
     # 2 to 3 at rtol 1e-8; within the settling test's 2e-4 rad here
     assert max(map(abs, r.stats["drift_deg"])) < np.degrees(2e-4)
-    with pytest.warns(chainopt.ChainoptWarning, match="foot angle"):
+    # the warning names the tolerance the run used
+    with pytest.warns(chainopt.ChainoptWarning, match="foot angle to 0 deg"):
         never = simulate(rider, ring, cadence_rpm=90, record=False, steady=(2, 3, 1e-4),
                          drift_tol=0.0)
     assert never.cycles == 3 and not any(never.stats["steady"])

@@ -398,7 +398,8 @@ def simulate(rider: Rider, ring: Chainring, excitation: Excitation | None = None
         legs_off = " and ".join(n for n, ok in zip(("right", "left"), stats["steady"]) if not ok)
         warnings.warn(f"the {legs_off} leg's motion had not settled (mean crank power to "
                       f"{steady_arg[2]:g}, foot angle to "
-                      f"{math.degrees(SIMOPT_DEFAULTS['drift_tol']):.2g} deg a revolution; "
+                      f"{math.degrees(drift.get('drift_tol', SIMOPT_DEFAULTS['drift_tol'])):.2g}"
+                      f" deg a revolution; "
                       f"it changed by {max(map(abs, stats['drift_deg'])):.2g} deg over the "
                       f"last) after {stats['cycles'][0]} revolutions (cycles="
                       f"'steady'; the left leg runs as many as the right; at most "
