@@ -189,7 +189,7 @@ def test_ellipse_design_space_and_gradient(rider):
 
 
 def test_converge_on_the_ellipse_lists_every_start(rider, tmp_path):
-    cv = {"starts": 3, "round_evals": 3, "rtol": 1e-5}
+    cv = {"starts": 3, "round_evals": 3, "rtol": 1e-5, "max_starts": 3}
     kw = dict(ring="ellipse", method="converge", max_evals=27, cycles=1, threads=2,
               progress=False, cv_options=cv)
     r = chainopt.optimize(rider, 90, checkpoint=str(tmp_path / "c.ckpt"), **kw)
@@ -211,6 +211,36 @@ def test_converge_on_the_ellipse_lists_every_start(rider, tmp_path):
     back = study._opt_from_json(json.loads(json.dumps(study._opt_to_json(r))))
     assert back.certificate == r.certificate and len(back.starts) == 3
     assert back.space.ring == "ellipse"
+
+
+def test_converge_adds_starts_until_enough_agree(rider):
+    """Fewer than cv_options["agree"] starts within AGREE_TOL of the best: further starts
+    follow, up to max_starts; enough agreeing: none."""
+    from chainopt.optimize import AGREE_TOL
+
+    # a budget the first two starts do not spend (each stops after two restarts of 2
+    # evaluations that gain less than 1e-2), so that the further ones get theirs
+    kw = dict(ring="circular", method="converge", max_evals=400, cycles=1, threads=2,
+              progress=False)
+    base = {"round_evals": 2, "rtol": 1e-5, "global": "perturb", "starts": 2, "max_starts": 4,
+            "gain_tol": 1e-2}
+    one = chainopt.optimize(rider, 90, cv_options={**base, "agree": 1}, **kw)
+    assert len(one.starts) == 2 and one.certificate.starts == 2
+    # agreement of all four can only be known once the fourth has run
+    four = chainopt.optimize(rider, 90, cv_options={**base, "agree": 4}, **kw)
+    assert len(four.starts) == 4 and four.certificate.starts == 4
+    assert len({e.seed for e in four.starts}) == 4
+    # the first two starts are those of the run that stopped at two
+    assert ({e.seed for e in one.starts} == {0, 1}
+            and sorted(e.mean_crank_power for e in one.starts if math.isfinite(
+                e.mean_crank_power)) == sorted(e.mean_crank_power for e in four.starts
+                                               if e.seed in (0, 1) and math.isfinite(
+                                                   e.mean_crank_power)))
+    best = four.mean_crank_power
+    assert four.certificate.starts_agreeing == sum(
+        1 for e in four.starts if e.mean_crank_power >= best - AGREE_TOL * abs(best))
+    with pytest.raises(ValueError, match="agree"):
+        chainopt.optimize(rider, 90, cv_options={"agree": 0}, **kw)
 
 
 def test_converge_resumes_after_its_finished_starts(rider, tmp_path):

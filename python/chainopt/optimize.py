@@ -3,7 +3,8 @@
 
 The default method, ``"converge"`` (:data:`CONVERGE`), runs several starts (6: full effort at
 the EMG timing, :meth:`DesignSpace.effort_start`, and seeded 5 % perturbations of it; the
-paper's annealing before each with ``cv_options={"global": "sa"}``), each converged by
+paper's annealing before each with ``cv_options={"global": "sa"}``; more, up to 12, until 3
+end within 0.1 % of the best), each converged by
 ``LD_SLSQP`` on the CVODES gradient at rtol 1e-7, restarted until the last restart gains less
 than 1e-5 of the power and either the projected gradient on the bounds is below 1e-3 or no step
 along it gains 1e-5 (a certifying line search); the best start is the result, and every
@@ -99,10 +100,13 @@ DEFAULT_METHOD = "converge"
 #: simulate); from 10 % perturbations 951.01 and 766.26 W; annealing starts (3000 evaluations
 #: from the default excitation, then the gradient stage) ended at 820.9-897.5 W.  With 4
 #: starts, 2 to 4 of them agreed within 0.1 % (60 and 90 rpm, circle, free ring and ellipse),
-#: hence 6.
+#: hence 6.  Where fewer than ``agree`` of them end within 0.1 % of the best (:data:`AGREE_TOL`),
+#: further perturbed starts follow, one at a time, until ``agree`` do or ``max_starts`` have
+#: run (docs/reproduce at 6 starts: 2 of 6 agreed on the 90-rpm circle, 3 stopping where the
+#: leg cannot follow and one on a separate optimum 4.4 % lower).
 CONVERGE = {"starts": 6, "global": "perturb", "global_share": 0.5, "local": "LD_SLSQP",
             "rtol": CONVERGE_RTOL, "round_evals": 40, "gain_tol": 1e-5, "pg_tol": 1e-3,
-            "spread": 0.05}
+            "spread": 0.05, "agree": 3, "max_starts": 12}
 #: revolutions of the gradient stages (of every gradient method) when ``cycles="steady"``: a
 #: fixed count of one leg where the symmetry holds, because steady cycles make the power jump
 #: (by up to 1e-4, the settling tolerance) where the count of revolutions changes with the
@@ -411,6 +415,12 @@ def _cv_options(cv_options) -> dict:
     if unknown:
         raise ValueError(f"unknown cv_options {unknown}; known: {sorted(CONVERGE)}")
     opts["starts"] = V.integer("cv_options['starts']", opts["starts"], lo=1, hi=1000)
+    opts["max_starts"] = V.integer("cv_options['max_starts']", opts["max_starts"], lo=1,
+                                   hi=1000)
+    # max_starts below starts: no further starts (a caller asking for fewer starts than the
+    # default's max_starts is not refused)
+    opts["max_starts"] = max(opts["max_starts"], opts["starts"])
+    opts["agree"] = V.integer("cv_options['agree']", opts["agree"], lo=1, hi=1000)
     V.choice("cv_options['global']", opts["global"], ("sa", "perturb"))
     opts["global_share"] = V.real("cv_options['global_share']", opts["global_share"], lo=0,
                                   hi=1, hi_open=True)
@@ -611,7 +621,7 @@ def _converge(obj, space, x0, max_evals, seed, chains, sa_options, bar, cv, free
     list, best first; message).  With a checkpoint, each finished start is saved (with the
     objective's counters and the history), and a resumed run continues with the next start;
     the start in progress when a run was killed is run again from its beginning."""
-    K = cv["starts"]
+    K, M = cv["starts"], cv["max_starts"]
     ends = []
     if ckpt is not None:
         st = ckpt.entry.get("converge")
@@ -621,12 +631,17 @@ def _converge(obj, space, x0, max_evals, seed, chains, sa_options, bar, cv, free
             obj.ngrad = int(st["ngrad"])
             hist[:] = [tuple(h) for h in st["history"]]
     rng = np.random.default_rng(seed)
-    perturb = [None] + [rng.normal(0.0, cv["spread"], space.n) for _ in range(K - 1)]
-    for k in range(len(ends), K):
+    # drawn in order, so that the first K - 1 are those of a run with max_starts = starts
+    perturb = [None] + [rng.normal(0.0, cv["spread"], space.n) for _ in range(M - 1)]
+    for k in range(len(ends), M):
+        if k >= K and _agreeing(ends) >= cv["agree"]:
+            break
         left = max_evals - obj.nfev
         if left < 1 or obj.interrupt:
             break
-        per = max(1, left // (K - k))  # a budget below one per start: fewer starts
+        # the first K starts share the budget evenly, a further one what is left over the
+        # starts that could still follow; below one evaluation a start: fewer starts
+        per = max(1, left // ((K if k < K else M) - k))
         n0 = obj.nfev
         obj.rtol, obj.atol = free_tol
         obj.best = (-math.inf, None)
@@ -697,7 +712,11 @@ def _converge(obj, space, x0, max_evals, seed, chains, sa_options, bar, cv, free
     ok = [e for e in ends if math.isfinite(e.mean_crank_power)]
     ok.sort(key=lambda e: -e.mean_crank_power)
     ends = ok + [e for e in ends if not math.isfinite(e.mean_crank_power)]
-    msg = f"converge: {len(ends)} of {K} starts"
+    msg = f"converge: {len(ends)} starts"
+    if len(ends) > K:
+        msg += f" ({K}, then more until {cv['agree']} agreed)"
+    elif len(ends) < K:
+        msg = f"converge: {len(ends)} of {K} starts"
     if ends:
         msg += "; best start: " + ends[0].message
     return ends, msg
@@ -1023,18 +1042,25 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free",
         if ckpt is not None:
             ckpt.close()  # the checkpoint file's lock
 
+def _agreeing(ends) -> int:
+    """How many of the start ends are within AGREE_TOL of the best one's power."""
+    p = [e.mean_crank_power for e in ends if math.isfinite(e.mean_crank_power)]
+    if not p:
+        return 0
+    best = max(p)
+    return sum(1 for v in p if v >= best - AGREE_TOL * abs(best))
+
+
 def _final_certificate(obj, xbest, ends, certify, cv) -> Certificate:
     """The result's certificate: method "converge": the best start's, with how many starts
     agree; other methods: from a gradient at the best point when the run computed one there
     (or, with ``certify``, one computed now at the gradient tolerance, not counted in nfev),
     else without a projected gradient."""
     if ends:
-        best = ends[0].mean_crank_power
-        agree = sum(1 for e in ends if math.isfinite(e.mean_crank_power)
-                    and e.mean_crank_power >= best - AGREE_TOL * abs(best))
         c = ends[0].certificate
         return Certificate(c.projected_gradient, c.active_bounds, c.last_gain, c.rounds,
-                           c.converged, c.rtol, agree, cv["starts"] if cv else len(ends))
+                           c.converged, c.rtol, _agreeing(ends),
+                           max(cv["starts"], len(ends)) if cv else len(ends))
     lg = obj.last_grad
     if lg is not None and np.array_equal(lg[0], xbest):
         c = _certify(obj, xbest, lg[1], lg[2])
