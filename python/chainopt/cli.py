@@ -591,6 +591,43 @@ def cmd_reproduce(args) -> int:
     return 0
 
 
+def cmd_model_sensitivity(args) -> int:
+    """Which modelling choices move the optimal ring (chainopt.study.model_sensitivity)."""
+    import concurrent.futures as cf
+    import multiprocessing
+
+    from .model_study import DEFAULT_ORDER, MODEL_CV_OPTIONS, model_sensitivity
+    from .report import write_model_sensitivity
+
+    cv = dict(MODEL_CV_OPTIONS)
+    if args.starts:
+        cv["starts"] = args.starts
+    ex = "serial"
+    if args.workers > 1:
+        ex = cf.ProcessPoolExecutor(args.workers,
+                                    mp_context=multiprocessing.get_context("spawn"))
+    rider = _rider_from_args(args)
+    try:
+        ms = model_sensitivity(rider, alternatives=args.alternatives or list(DEFAULT_ORDER),
+                               cadences=args.cadences, rings=args.rings,
+                               max_evals=args.budget, cv_options=cv,
+                               checkpoint_dir=os.path.join(args.out, "checkpoints"),
+                               resume=args.resume, executor=ex, threads=args.threads,
+                               progress=None if args.json else True)
+    finally:
+        if ex != "serial":
+            ex.shutdown(wait=True, cancel_futures=True)
+    write_model_sensitivity(ms, args.out, rider=rider)
+    if args.json:
+        print(json.dumps(ms["gains"], indent=1))
+    else:
+        with open(os.path.join(args.out, "README.md")) as fh:
+            print(fh.read())
+        print(f"report: {args.out}/ (README.md, model_sensitivity.json, tornado charts, "
+              "pedal angles)")
+    return 0
+
+
 # ---------------------------------------------------------------------------------------------
 # Checks before any computation: options, input files, outputs
 # ---------------------------------------------------------------------------------------------
@@ -656,6 +693,11 @@ def _check_options(args) -> None:
         raise UsageError(f"FILE must end in .gif or .mp4, got {args.file!r}")
     if args.command == "optimize" and args.resume and not args.checkpoint:
         raise UsageError("--resume needs --checkpoint PATH")
+    if args.command == "model-sensitivity":
+        for opt, v, lo in (("--workers", args.workers, 1), ("--threads", args.threads, 1),
+                           ("--budget", args.budget, 1), ("--starts", args.starts, 0)):
+            if v < lo:
+                raise UsageError(f"{opt} must be at least {lo}, got {v}")
 
 
 def _check_inputs(args) -> None:
@@ -674,7 +716,7 @@ def _check_outputs(args) -> None:
     """Every output the command will write must be writable (_OutputError), checked before
     the computation so that a bad path fails at once, not after an optimization."""
     cmd = args.command
-    if cmd in ("demo", "compare", "optimize", "reproduce") or (
+    if cmd in ("demo", "compare", "optimize", "reproduce", "model-sensitivity") or (
             cmd == "ring" and args.plot) or (
             cmd == "simulate" and (not args.no_plot or args.csv)):
         _check_folder("--out", args.out)
@@ -946,6 +988,36 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--out", default=os.path.join(DEFAULT_OUT, "reproduce"))
     rp.add_argument("--json", action="store_true")
     rp.set_defaults(func=cmd_reproduce)
+
+    from .model_study import DEFAULT_ORDER, RINGS
+
+    ms = sub.add_parser(
+        "model-sensitivity", help="which modelling choices move the optimal ring",
+        description="Re-optimize the circular ring, the ellipse and the free ring for one "
+                    "modelling alternative at a time (seating, wraps, tendon, muscle settings, "
+                    "passive moments, smoothing, time constants); a report with every run's "
+                    "certificate, tornado charts and a conclusion.",
+        epilog="examples:\n  chainopt model-sensitivity --out docs/model_sensitivity --resume\n"
+               "  chainopt model-sensitivity --alternatives default wraps-off --rings ellipse\n"
+               "alternatives: " + " ".join(DEFAULT_ORDER),
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    ms.add_argument("--alternatives", nargs="+", choices=DEFAULT_ORDER, metavar="NAME",
+                    help="alternatives to run (default: all, 'default' first)")
+    ms.add_argument("--cadences", type=float, nargs="+", default=[90.0])
+    ms.add_argument("--rings", nargs="+", choices=RINGS, default=list(RINGS))
+    ms.add_argument("--rider", help="an OpenSim .osim model of the gait2392 family")
+    ms.add_argument("--budget", type=int, default=3000, help="evaluations per optimization")
+    ms.add_argument("--starts", type=int, default=0,
+                    help="starts of each optimization before more are added until 3 agree "
+                         "(default 3)")
+    ms.add_argument("--workers", type=int, default=1,
+                    help="optimizations run at once, one process each")
+    ms.add_argument("--threads", type=int, default=1, help="threads per optimization")
+    ms.add_argument("--resume", action="store_true",
+                    help="reuse the runs already saved in OUT/checkpoints")
+    ms.add_argument("--out", default=os.path.join(DEFAULT_OUT, "model_sensitivity"))
+    ms.add_argument("--json", action="store_true")
+    ms.set_defaults(func=cmd_model_sensitivity)
     return p
 
 

@@ -447,3 +447,72 @@ def plot_ratio_limits(study: dict, ax=None, *, rings=None):
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right", fontsize=8)
     return ax
+
+
+def plot_tornado(study: dict, quantity: str = "ratio", ax=None, *, ring: str = "ellipse",
+                 cadence_rpm: float = 90.0, paper=None):
+    """:func:`chainopt.study.model_sensitivity`: one bar per alternative, the change of
+    ``quantity`` (``"ratio"``, ``"orientation_deg"`` or ``"gain_percent"`` of ``ring``) from
+    the default rider's optimum, grouped by factor and sorted by the factor's largest change;
+    ``paper``: the paper's value, drawn as a dashed line at its difference from the default.
+    Alternatives without a result at ``cadence_rpm`` are left out.  Returns the axes."""
+    ax = _axes(ax)
+    key = f"{ring}_{quantity}"
+    rows = {(g["alternative"], float(g["cadence_rpm"])): g for g in study["gains"]}
+    base = rows.get(("default", float(cadence_rpm)))
+    if base is None or base.get(key) is None:
+        raise ValueError(f"no default-rider result for {ring} at {cadence_rpm:g} rpm")
+    b = float(base[key])
+    alts = study["alternatives"]
+    by_factor = {}
+    for (name, c), g in rows.items():
+        if c != float(cadence_rpm) or name == "default" or g.get(key) is None:
+            continue
+        by_factor.setdefault(alts[name]["factor"], []).append(
+            (alts[name]["label"], float(g[key]) - b))
+    order = sorted(by_factor, key=lambda f: max(abs(d) for _, d in by_factor[f]))
+    y = np.arange(len(order))
+    for i, f in enumerate(order):
+        alts_f = sorted(by_factor[f])
+        h = 0.8 / len(alts_f)
+        for j, (label, d) in enumerate(alts_f):
+            yj = i - 0.4 + h * (j + 0.5)
+            ax.barh(yj, d, height=0.9 * h, color="C3" if d > 0 else "C0", alpha=0.75,
+                    edgecolor="k", lw=0.5)
+            ax.text(d, yj, f" {label} ", va="center", ha="left" if d >= 0 else "right",
+                    fontsize=6.5)
+    ax.set_yticks(y)
+    ax.set_yticklabels(order, fontsize=8)
+    ax.axvline(0.0, color="k", lw=0.8)
+    if paper is not None:
+        ax.axvline(float(paper) - b, color="C2", ls="--", lw=1.2,
+                   label=f"paper: {float(paper):.3g}")
+        ax.legend(loc="lower right", fontsize=7)
+    names = {"ratio": "ratio Dmax / Dmin", "orientation_deg": "major axis [deg]",
+             "gain_percent": "gain over the circle [%]"}
+    ax.set_xlabel(f"change of the {ring}'s {names.get(quantity, quantity)} "
+                  f"(default {b:.3g})", fontsize=8)
+    ax.set_title(f"{names.get(quantity, quantity)}, {cadence_rpm:g} rpm", fontsize=9)
+    lo, hi = ax.get_xlim()
+    pad = 0.35 * (hi - lo)
+    ax.set_xlim(lo - pad, hi + pad)
+    ax.grid(axis="x", alpha=0.3)
+    return ax
+
+
+def plot_pedal_angles(curves, ax=None, *, ranges=None):
+    """Pedal (foot) angle in the world [deg] over the crank cycle, one line per
+    ``(label, crank_angle_deg, pedal_angle_deg)``; ``ranges``: optional published bands
+    ``(label, crank_deg, low_deg, high_deg)`` shaded.  Returns the axes."""
+    ax = _axes(ax)
+    for label, lo_c, lo_v, hi_v in ranges or ():
+        ax.fill_between(lo_c, lo_v, hi_v, color="0.85", label=label)
+    for k, (label, c, p) in enumerate(curves):
+        ax.plot(c, p, color=f"C{k % 10}", lw=1.2, label=label)
+    ax.set_xlabel("crank angle from top dead centre [deg]")
+    ax.set_ylabel("pedal angle [deg] (positive: toe up)")
+    ax.set_xlim(0, 360)
+    ax.set_xticks(range(0, 361, 90))
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    return ax

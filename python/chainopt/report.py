@@ -531,7 +531,10 @@ def _reproduce_figures(rider, studies, sims, out):
 
 
 # the study module's names for the report functions (it never imports this module)
-study._register_report(write_report=write_report, reproduce=reproduce)
+from ._report_model import write_model_sensitivity  # noqa: E402
+
+study._register_report(write_report=write_report, reproduce=reproduce,
+                       write_model_sensitivity=write_model_sensitivity)
 
 
 # ---------------------------------------------------------------------------------------------

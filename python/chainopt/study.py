@@ -33,6 +33,7 @@ from .optimize import (DEFAULT_METHOD, GRADIENT_RTOL, Certificate, OptResult, St
                        optimize)
 from .rider import Rider
 from .simulate import simulate
+from .model_study import ALTERNATIVES, model_sensitivity, paper_anneal  # noqa: F401
 
 #: evaluations per optimization of the quick runs (the demo, ``optimize --quick``, ``reproduce
 #: --quick``, :func:`optimal_ring`'s default): at 400 the 90-rpm free-ring arm of seed 0 ended
@@ -40,10 +41,11 @@ from .simulate import simulate
 #: 1000 it gained 2.8 % (seed 1: -0.1 %), in 2 min on 2 cores
 QUICK_BUDGET = 1000
 #: evaluations per optimization of ``chainopt demo`` and its method "converge" options: three
-#: starts of at most 300 evaluations, gradient steps at rtol 1e-6, so that the demo stays within
-#: about 3 minutes on 2 cores; its certificate says how far from converged it is
+#: starts of at most 300 evaluations (two more where fewer than 3 agree, within what is left of
+#: the budget), gradient steps at rtol 1e-6, so that the demo stays within about 3 minutes on 2
+#: cores; its certificate says how far from converged it is
 DEMO_BUDGET = 900
-DEMO_CV_OPTIONS = {"starts": 3, "rtol": 1e-6}
+DEMO_CV_OPTIONS = {"starts": 3, "rtol": 1e-6, "max_starts": 5}
 #: Rankin & Neptune (2008) Table 1: cadence -> (circular W, optimal W, % gain, ratio, orientation)
 PAPER_TABLE1 = {60: (834.6, 858.4, 2.9, 1.35, 84.9), 90: (997.4, 1027.4, 3.0, 1.29, 91.8),
                 120: (1022.8, 1052.8, 2.9, 1.24, 91.9)}

@@ -1,0 +1,246 @@
+"""The report of :func:`chainopt.study.model_sensitivity` (re-exported by
+:mod:`chainopt.report` as ``write_model_sensitivity``): the table of every run with its
+certificate, tornado charts of the ellipse's ratio, major axis and gain, the pedal angle of the
+default rider's optima, and a conclusion computed from the numbers."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+
+import numpy as np
+
+from ._checkpoint import atomic_write_text
+from .optimize import AGREE_TOL, Certificate
+from .study import PAPER_TABLE1
+
+#: the paper's optimal ring (Table 1): the band the conclusion measures against -- ratio
+#: 1.24-1.35, gain 2.9-3.0 %, major axis 84.9-91.9 deg over the three cadences
+PAPER_BAND = {"ratio": (1.24, 1.35), "gain_percent": (2.9, 3.0),
+              "orientation_deg": (84.9, 91.9)}
+_PAPER_COL = {"ratio": 3, "gain_percent": 2, "orientation_deg": 4}
+_QTY = (("ratio", "ratio"), ("orientation_deg", "major axis deg"), ("gain_percent", "gain %"))
+
+
+def _certified(run) -> bool:
+    c = Certificate.from_dict(run["certificate"])
+    return bool(c.converged) and (c.starts_agreeing or 0) >= 3
+
+
+def _fmt(v, spec):
+    return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else \
+        format(v, spec)
+
+
+def _paper(cad, qty):
+    p = PAPER_TABLE1.get(int(round(cad)))
+    return None if p is None else p[_PAPER_COL[qty]]
+
+
+def _distance(row, cad, ring="ellipse"):
+    """How far a result is from the paper's ring at ``cad``, in units of the paper band's
+    width scale: ratio / 0.05, gain / 0.5 points, orientation / 5 deg (the tolerances the
+    study asks a combination to meet)."""
+    scale = {"ratio": 0.05, "gain_percent": 0.5, "orientation_deg": 5.0}
+    d = 0.0
+    for q, s in scale.items():
+        v, p = row.get(f"{ring}_{q}"), _paper(cad, q)
+        if v is None or p is None:
+            return math.nan
+        d += ((v - p) / s) ** 2
+    return math.sqrt(d)
+
+
+def conclusion(ms: dict, cadence_rpm: float = 90.0, ring: str = "ellipse") -> list:
+    """Sentences (markdown list items) naming the alternatives that move the optimum toward
+    the paper's ring, with sizes, from the study's numbers."""
+    rows = {g["alternative"]: g for g in ms["gains"]
+            if float(g["cadence_rpm"]) == float(cadence_rpm)}
+    base = rows.get("default")
+    if base is None or base.get(f"{ring}_ratio") is None:
+        return [f"- No default-rider {ring} at {cadence_rpm:g} rpm yet."]
+    alts = ms["alternatives"]
+    out = []
+    pr, pg, po = (_paper(cadence_rpm, q) for q in ("ratio", "gain_percent", "orientation_deg"))
+    b = {q: base[f"{ring}_{q}"] for q, _ in _QTY}
+    out.append(f"- Default rider at {cadence_rpm:g} rpm: {ring} ratio {b['ratio']:.2f}, major "
+               f"axis {b['orientation_deg']:.1f} deg, gain {b['gain_percent']:+.2f} % "
+               f"(paper: {pr}, {po} deg, {pg} %).")
+    moves = []
+    for n, g in rows.items():
+        if n == "default" or g.get(f"{ring}_ratio") is None:
+            continue
+        d = {q: g[f"{ring}_{q}"] - b[q] for q, _ in _QTY}
+        toward = abs(g[f"{ring}_ratio"] - pr) < abs(b["ratio"] - pr)
+        moves.append((abs(g[f"{ring}_ratio"] - pr) - abs(b["ratio"] - pr), n, d, toward))
+    moves.sort()
+    toward = [m for m in moves if m[3]]
+    if toward:
+        out.append("- Toward the paper's ratio (largest first): " + "; ".join(
+            f"{alts[n]['factor']} {alts[n]['label']} (ratio {d['ratio']:+.2f}, axis "
+            f"{d['orientation_deg']:+.1f} deg, gain {d['gain_percent']:+.2f} points)"
+            for _, n, d, _ in toward) + ".")
+    away = [m for m in moves if not m[3]]
+    if away:
+        out.append("- Away from it or no change: " + "; ".join(
+            f"{alts[n]['factor']} {alts[n]['label']} (ratio {d['ratio']:+.2f}, gain "
+            f"{d['gain_percent']:+.2f} points)" for _, n, d, _ in away) + ".")
+    inside = [n for n, g in rows.items() if n != "default" and
+              all(g.get(f"{ring}_{q}") is not None and
+                  PAPER_BAND[q][0] - tol <= g[f"{ring}_{q}"] <= PAPER_BAND[q][1] + tol
+                  for q, tol in (("ratio", 0.05), ("gain_percent", 0.5),
+                                 ("orientation_deg", 5.0)))]
+    out.append("- Alone, " + (", ".join(f"{alts[n]['factor']} {alts[n]['label']}"
+                                        for n in inside) if inside else "no alternative")
+               + " reaches the paper's ring (ratio 1.24-1.35, gain 2.9-3.0 %, major axis "
+               "85-92 deg, within 0.05, 0.5 points and 5 deg).")
+    # one alternative per factor, the effects added: a first-order estimate of the best
+    # combination (to be confirmed by optimizing it)
+    by_factor = {}
+    for _, n, d, _ in moves:
+        by_factor.setdefault(alts[n]["factor"], []).append((n, d))
+    est = dict(b)
+    chosen = []
+    for f, opts in by_factor.items():
+        best_n, best_d, best_dist = None, None, _dist_est(est, cadence_rpm)
+        for n, d in opts:
+            trial = {q: est[q] + d[q] for q in est}
+            dist = _dist_est(trial, cadence_rpm)
+            if dist < best_dist:
+                best_n, best_d, best_dist = n, d, dist
+        if best_n is not None:
+            est = {q: est[q] + best_d[q] for q in est}
+            chosen.append(best_n)
+    if chosen:
+        out.append("- Added to first order (one alternative per factor, chosen greedily to "
+                   "approach the paper), " + ", ".join(
+                       f"{alts[n]['factor']} {alts[n]['label']}" for n in chosen)
+                   + f" would give ratio {est['ratio']:.2f}, major axis "
+                   f"{est['orientation_deg']:.1f} deg, gain {est['gain_percent']:+.2f} %: an "
+                   "estimate from one-at-a-time runs, not an optimized combination.")
+    return out
+
+
+def _dist_est(v, cad):
+    return _distance({f"ellipse_{q}": v[q] for q in v}, cad)
+
+
+def pedal_angle_curves(ms: dict, cadence_rpm: float, rider=None) -> list:
+    """(label, crank angle [deg], right pedal angle [deg]) of the default rider's optima at
+    ``cadence_rpm``, re-simulated from their design vectors on the default path."""
+    from .model_study import alternative_rider
+    from .study import _opt_from_json
+    from .simulate import simulate
+
+    out = []
+    for run in ms["runs"]:
+        if run["alternative"] != "default" or float(run["cadence_rpm"]) != float(cadence_rpm):
+            continue
+        r = _opt_from_json(run["result"])
+        s = simulate(alternative_rider("default", rider), r.ring, r.excitation, cadence_rpm)
+        k = s.cycle()  # the analysed revolution
+        c = s.crank_angle_deg[k]
+        out.append((f"{run['ring']} ({run['mean_crank_power_W']:.0f} W)", c - 360.0 * math.floor(
+            c[0] / 360.0 + 1e-9), np.degrees(s.pedal_angle[k, 0])))
+    return out
+
+
+def write_model_sensitivity(ms: dict, out: str, *, rider=None) -> None:
+    """``out/model_sensitivity.json`` (the study without the optimizers' histories),
+    ``tornado_<rpm>rpm.png`` (ratio, major axis and gain of the ellipse, and the free ring's
+    gain), ``pedal_angles.png`` and ``README.md`` (every run with its certificate, the gains,
+    the conclusion)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from .plotting import plot_pedal_angles, plot_tornado
+
+    os.makedirs(out, exist_ok=True)
+    slim = dict(ms)
+    slim["runs"] = [{k: v for k, v in r.items() if k != "result"} |
+                    {"x": r["result"]["x"]} for r in ms["runs"]]
+    atomic_write_text(os.path.join(out, "model_sensitivity.json"), json.dumps(slim, indent=1))
+    cads = sorted({float(g["cadence_rpm"]) for g in ms["gains"]})
+    figs = []
+    for cad in cads:
+        have = [g for g in ms["gains"] if float(g["cadence_rpm"]) == cad
+                and g["alternative"] != "default" and g.get("ellipse_ratio") is not None]
+        base = [g for g in ms["gains"] if float(g["cadence_rpm"]) == cad
+                and g["alternative"] == "default" and g.get("ellipse_ratio") is not None]
+        if not have or not base:
+            continue
+        panels = [("ellipse", "ratio"), ("ellipse", "orientation_deg"),
+                  ("ellipse", "gain_percent")]
+        if any(g.get("free_gain_percent") is not None for g in have) and \
+                base[0].get("free_gain_percent") is not None:
+            panels.append(("free", "gain_percent"))
+        fig, axs = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 5.0))
+        for ax, (ring, q) in zip(np.atleast_1d(axs), panels):
+            plot_tornado(ms, q, ax, ring=ring, cadence_rpm=cad, paper=_paper(cad, q))
+            ax.set_title(f"{ring}: " + ax.get_title(), fontsize=9)
+        fig.suptitle(f"Which modelling choices move the optimal ring ({cad:g} rpm; one "
+                     "factor at a time from the default rider)", fontsize=10)
+        fig.tight_layout()
+        name = f"tornado_{cad:g}rpm.png"
+        fig.savefig(os.path.join(out, name), dpi=110)
+        plt.close(fig)
+        figs.append(name)
+    curves = []
+    for cad in cads:
+        curves += [(f"{cad:g} rpm, {lab}", c, p)
+                   for lab, c, p in pedal_angle_curves(ms, cad, rider)]
+    if curves:
+        fig, ax = plt.subplots(figsize=(7.5, 4.6))
+        plot_pedal_angles(curves, ax)
+        ax.set_title("Pedal angle of the default rider's optima (right foot, in the world)",
+                     fontsize=9)
+        fig.tight_layout()
+        fig.savefig(os.path.join(out, "pedal_angles.png"), dpi=110)
+        plt.close(fig)
+        figs.append("pedal_angles.png")
+    alts = ms["alternatives"]
+    lines = ["# Which modelling choices decide the optimal ring", "",
+             "Each row re-optimizes the circular ring, the ellipse and the free ring with the "
+             "default method (`converge`) for one modelling alternative, all else as the "
+             "default rider (`chainopt.study.model_sensitivity`; settings "
+             f"`{json.dumps(ms['settings'])}`).  A run is certified when its line search or "
+             f"projected gradient says converged and at least 3 starts end within "
+             f"{100 * AGREE_TOL:g} % of its best.", ""]
+    for cad in cads:
+        lines += [f"## {cad:g} rpm", ""] + conclusion(ms, cad) + [""]
+        lines += ["| alternative | factor | circular W | ellipse W (gain) | ratio | major axis "
+                  "deg | free W (gain) | ratio | certified (c / e / f) |",
+                  "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+        runs = {(r["alternative"], r["ring"]): r for r in ms["runs"]
+                if float(r["cadence_rpm"]) == cad}
+        for g in ms["gains"]:
+            if float(g["cadence_rpm"]) != cad:
+                continue
+            n = g["alternative"]
+            cert = []
+            for ring in ("circular", "ellipse", "free"):
+                r = runs.get((n, ring))
+                if r is None:
+                    cert.append("-")
+                    continue
+                c = Certificate.from_dict(r["certificate"])
+                cert.append(("yes" if _certified(r) else "no") +
+                            f" {c.starts_agreeing}/{c.starts}")
+            lines.append(
+                f"| {n} | {alts[n]['factor']}: {alts[n]['label']} | {_fmt(g['circular_W'], '.1f')}"
+                f" | {_fmt(g['ellipse_W'], '.1f')} ({_fmt(g['ellipse_gain_percent'], '+.2f')} %)"
+                f" | {_fmt(g['ellipse_ratio'], '.3f')} | {_fmt(g['ellipse_orientation_deg'], '.1f')}"
+                f" | {_fmt(g['free_W'], '.1f')} ({_fmt(g['free_gain_percent'], '+.2f')} %)"
+                f" | {_fmt(g['free_ratio'], '.3f')} | {' / '.join(cert)} |")
+        lines.append("")
+    lines += ["## Every run's certificate", "",
+              "| alternative | rpm | ring | W | certificate |", "| --- | --- | --- | --- | --- |"]
+    for r in ms["runs"]:
+        lines.append(f"| {r['alternative']} | {float(r['cadence_rpm']):g} | {r['ring']} | "
+                     f"{r['mean_crank_power_W']:.2f} | {r['certificate_text']} |")
+    lines += ["", "## Sources of the alternatives", ""]
+    lines += [f"- `{n}` ({a['factor']}: {a['label']}): {a['source']}"
+              for n, a in alts.items() if n != "default"]
+    lines += ["", "Figures: " + ", ".join(f"`{f}`" for f in figs) + "." if figs else ""]
+    atomic_write_text(os.path.join(out, "README.md"), "\n".join(lines) + "\n")

@@ -1,0 +1,277 @@
+"""Which modelling choices decide the optimal ring: :func:`model_sensitivity` re-optimizes the
+circular ring, the ellipse and the free ring with the default method (``"converge"``, every
+result certified) for one modelling alternative at a time, each a change of the default
+:class:`~chainopt.Rider` (:data:`ALTERNATIVES`), and :func:`paper_anneal` runs the paper's
+optimizer at Goffe et al.'s (1994) settings to see where an annealing of the paper's length
+stops.  Results are plain dicts; :func:`chainopt.report.write_model_sensitivity` writes the
+table, the tornado charts and the conclusion.
+
+Every run is saved when it finishes (``checkpoint_dir/<alternative>-<rpm>rpm-<ring>.json``) and
+checkpointed while it runs (the optimizer's own checkpoint, ``.ckpt`` beside it), so that a
+stopped study continues with ``resume=True`` where it stopped.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _validate as V
+from ._checkpoint import atomic_write_text, fingerprint
+from .design import DesignSpace
+from .optimize import optimize
+from .rider import Rider
+
+__all__ = ["Alternative", "ALTERNATIVES", "DEFAULT_ORDER", "MODEL_CV_OPTIONS", "model_sensitivity",
+           "paper_anneal", "alternative_rider", "GOFFE_SA"]
+
+
+@dataclass(frozen=True)
+class Alternative:
+    """One modelling alternative: ``factor`` (the tornado chart's row: the choice it varies),
+    ``label`` (the value it takes), ``changes`` (keyword changes of the default
+    :class:`~chainopt.Rider`, or a callable rider -> changes) and ``source``."""
+
+    factor: str
+    label: str
+    changes: object
+    source: str
+
+
+def _seat(dz):
+    """Saddle height changed by dz [m]: the hip moved along the seat-tube line through it and
+    the crank centre (the default hip lies on a 72 deg seat tube, :class:`~chainopt.Rider`)."""
+
+    def changes(r: Rider) -> dict:
+        d = math.hypot(r.hip_x, r.hip_y)
+        return {"hip_x": r.hip_x * (1 + dz / d), "hip_y": r.hip_y * (1 + dz / d)}
+
+    return changes
+
+
+def _tau(f):
+    def changes(r: Rider) -> dict:
+        return {"tau_act": r.tau_act * f, "tau_deact": r.tau_deact * f}
+
+    return changes
+
+
+def _shift(name, delta):
+    def changes(r: Rider) -> dict:
+        return {name: getattr(r, name) + delta}
+
+    return changes
+
+
+_FIT = ("the default seating's knee flexion at bottom dead centre, 30-35 deg, against "
+        "the bike-fit norm of 32-42 deg (notes/literature sec. 2.4): +-2 cm spans it")
+#: the alternatives, one factor at a time from the default rider (name -> Alternative)
+ALTERNATIVES = {
+    "saddle+2cm": Alternative("saddle height", "+2 cm", _seat(+0.02), _FIT),
+    "saddle-2cm": Alternative("saddle height", "-2 cm", _seat(-0.02), _FIT),
+    "tilt+10": Alternative("pelvis tilt", "-10 deg (upright)",
+                           _shift("pelvis_tilt_deg", +10.0),
+                           "the default -20 deg of OpenSim Moco's bicycle example +-10 deg"),
+    "tilt-10": Alternative("pelvis tilt", "-30 deg (forward)",
+                           _shift("pelvis_tilt_deg", -10.0),
+                           "the default -20 deg of OpenSim Moco's bicycle example +-10 deg"),
+    "spindle+2cm": Alternative("spindle fore/aft", "+2 cm (toes)",
+                               _shift("spindle_x", +0.02),
+                               "cleat placement: the spindle under the 1st metatarsal head "
+                               "(default) +-2 cm"),
+    "spindle-2cm": Alternative("spindle fore/aft", "-2 cm (heel)",
+                               _shift("spindle_x", -0.02),
+                               "cleat placement: the spindle under the 1st metatarsal head "
+                               "(default) +-2 cm"),
+    "wraps-off": Alternative("hip wraps", "off", {"wraps": {}},
+                             "gait2392's own straight paths (notes/model-data.md: they pass "
+                             "through the pelvis at high hip flexion)"),
+    "tendon5": Alternative("tendon strain at F0", "5 %", {"tendon_strain": 0.05},
+                           "OpenSim's De Groote-Fregly tendon, strain 0.049 at F0 (notes/literature sec. "
+                           "3.3); the default is Zajac 1989's 3.3 % (sec. 3.1)"),
+    "tendon1": Alternative("tendon strain at F0", "1 % (stiff)", {"tendon_strain": 0.01},
+                           "a stiff tendon, toward the rigid tendon of simpler models"),
+    "vmax12": Alternative("v_max", "12 l_opt/s", {"vmax": 12.0},
+                          "a faster muscle for the sensitivity (the default 10 is Zajac "
+                          "1989's, the paper's Fig. 7 and Thelen 2003's, notes/literature "
+                          "secs. 3.2-3.3)"),
+    "passive-riener": Alternative("passive moments", "Riener & Edrich 1999",
+                                  {"passive": "riener_edrich"},
+                                  "Riener & Edrich 1999 (notes/literature sec. 1.2)"),
+    "passive-davy": Alternative("passive moments", "Davy & Audu 1987",
+                                {"passive": "davy_audu"},
+                                "Davy & Audu 1987, the form the paper cites (notes/literature "
+                                "sec. 1.1)"),
+    "blend1": Alternative("conditional-point smoothing", "+-1 deg",
+                          {"conditional_blend_deg": 1.0},
+                          "narrower smoothing of gait2392's conditional path points (the "
+                          "default +-3 deg distorts moment arms near the switch)"),
+    "blend6": Alternative("conditional-point smoothing", "+-6 deg",
+                          {"conditional_blend_deg": 6.0}, "wider smoothing, the other side"),
+    "damping0.001": Alternative("fiber damping", "0.001", {"fiber_damping": 0.001},
+                                "a tenth of the default 0.01 (zero leaves the fiber velocity "
+                                "undefined at zero activation)"),
+    "damping0.1": Alternative("fiber damping", "0.1", {"fiber_damping": 0.1},
+                              "the damping of SIMM's 2-state (Schutte) muscle model, beta = 0.1 "
+                              "(notes/literature sec. 3.1)"),
+    "tau0.5": Alternative("activation time constants", "x0.5", _tau(0.5),
+                          "Rankin & Neptune 2008 sec. 2.4 (their sensitivity)"),
+    "tau1.5": Alternative("activation time constants", "x1.5", _tau(1.5),
+                          "Rankin & Neptune 2008 sec. 2.4 (their sensitivity)"),
+}
+#: the default rider, the reference of every row
+BASELINE = "default"
+#: the order of a full study: the baseline, then the alternatives most likely to move the ring
+DEFAULT_ORDER = (BASELINE,) + tuple(ALTERNATIVES)
+#: the rings of every alternative, in the order they are run
+RINGS = ("circular", "ellipse", "free")
+
+
+def alternative_rider(name: str, rider: Rider | None = None) -> Rider:
+    """The rider of alternative ``name`` (:data:`ALTERNATIVES`, or ``"default"``)."""
+    rider = Rider.default() if rider is None else rider
+    if name == BASELINE:
+        return rider
+    if name not in ALTERNATIVES:
+        raise ValueError(f"unknown alternative {name!r}; known: "
+                         f"{', '.join(DEFAULT_ORDER)}")
+    ch = ALTERNATIVES[name].changes
+    return rider.with_(**(ch(rider) if callable(ch) else ch))
+
+
+def _run_file(ckdir, name, cad, ring):
+    return os.path.join(ckdir, f"{name}-{cad:g}rpm-{ring}")
+
+
+def _sensitivity_task(task: dict) -> dict:
+    """One re-optimization of the study (a top-level function, for process pools)."""
+    from .study import _opt_to_json
+
+    name, cad, ring = task["alternative"], task["cadence_rpm"], task["ring"]
+    base = _run_file(task["checkpoint_dir"], name, cad, ring) if task["checkpoint_dir"] else None
+    rider = alternative_rider(name, task["rider"])
+    # what decides the run: a saved run of other settings is not reused
+    settings = {"rider": fingerprint(rider.spec()), "max_evals": task["max_evals"],
+                "cv_options": task["cv_options"], "seed": task["seed"]}
+    if base and task["resume"] and os.path.exists(base + ".json"):
+        with open(base + ".json", encoding="utf-8") as fh:
+            saved = json.load(fh)
+        if saved.get("settings") == json.loads(json.dumps(settings)):
+            return saved
+    r = optimize(rider, cad, ring=ring, method="converge", seed=task["seed"],
+                 max_evals=task["max_evals"], cv_options=task["cv_options"],
+                 threads=task["threads"], progress=False,
+                 checkpoint=None if base is None else base + ".ckpt", resume=task["resume"])
+    from .study import start_dict
+
+    out = {"alternative": name, "cadence_rpm": cad, "ring": ring, "settings": settings,
+           "mean_crank_power_W": r.mean_crank_power,
+           "ratio": r.ratio, "orientation_deg": None if r.ring.is_circular
+           else r.ring.orientation_deg, "n1": r.ring.n1, "n2": r.ring.n2,
+           "certificate": r.certificate.as_dict(), "certificate_text": r.certificate.summary(),
+           "bound_notes": r.bound_summary(), "nfev": r.nfev, "wall_time_s": r.wall_time,
+           "starts": [start_dict(r, e) for e in r.starts], "result": _opt_to_json(r)}
+    if base:
+        os.makedirs(os.path.dirname(base) or ".", exist_ok=True)
+        atomic_write_text(base + ".json", json.dumps(out, indent=1))
+    return out
+
+
+#: method "converge" settings of the study: 3 starts, then more until 3 end within 0.1 % of
+#: the best (CONVERGE's agree and max_starts), the certificate every run must carry; the 6
+#: starts of CONVERGE would run 3 more on the ellipse, whose starts agreed 5 of 6 at 90 rpm
+MODEL_CV_OPTIONS = {"starts": 3}
+
+
+def model_sensitivity(rider: Rider | None = None, alternatives=None, cadences=(90.0,),
+                      rings=RINGS, *, max_evals: int = 3000, cv_options=MODEL_CV_OPTIONS,
+                      seed: int = 0,
+                      checkpoint_dir: str | None = None, resume: bool = False,
+                      executor="serial", threads: int = 1, progress=None) -> dict:
+    """Re-optimize ``rings`` at ``cadences`` for each of ``alternatives`` (names of
+    :data:`ALTERNATIVES`, and ``"default"`` for the rider as given; all of
+    :data:`DEFAULT_ORDER` by default), one factor at a time from ``rider`` (default
+    :meth:`Rider.default`), with method ``"converge"`` (``max_evals`` evaluations and
+    ``cv_options`` per optimization, :data:`MODEL_CV_OPTIONS` updating
+    :data:`chainopt.optimize.CONVERGE`).
+
+    Returns ``{"runs": [...], "alternatives": {...}, "settings": {...}}``: one run per
+    (alternative, cadence, ring), each with its power, ring, certificate and every start's end
+    point, and for each alternative and cadence the gains of the ellipse and the free ring over
+    its circular optimum (``"gains"``).  ``executor``: as :func:`chainopt.parallel.map_study`
+    (``"serial"`` by default, ``"processes"`` one run per core); ``threads`` per run.
+    ``checkpoint_dir``/``resume``: see the module docstring."""
+    from .parallel import map_study
+
+    names = list(DEFAULT_ORDER if alternatives is None else alternatives)
+    for n in names:
+        if n != BASELINE and n not in ALTERNATIVES:
+            raise ValueError(f"unknown alternative {n!r}; known: {', '.join(DEFAULT_ORDER)}")
+    cads = [V.real("cadence_rpm", c, lo=0, lo_open=True, hi=300.0) for c in cadences]
+    for g in rings:
+        V.choice("ring", g, RINGS)
+    max_evals = V.integer("max_evals", max_evals, lo=1)
+    tasks = [{"alternative": n, "cadence_rpm": c, "ring": g, "rider": rider, "seed": seed,
+              "max_evals": max_evals, "cv_options": cv_options, "threads": threads,
+              "checkpoint_dir": checkpoint_dir, "resume": bool(resume)}
+             for c in cads for n in names for g in rings]
+    runs = map_study(_sensitivity_task, tasks, executor=executor, progress=progress)
+    return {"runs": runs, "gains": _gains(runs),
+            "alternatives": {n: ({"factor": "default", "label": "default", "source": ""}
+                                 if n == BASELINE else
+                                 {"factor": ALTERNATIVES[n].factor,
+                                  "label": ALTERNATIVES[n].label,
+                                  "source": ALTERNATIVES[n].source}) for n in names},
+            "settings": {"cadences": cads, "rings": list(rings), "max_evals": max_evals,
+                         "cv_options": cv_options, "seed": seed}}
+
+
+def _gains(runs) -> list:
+    """Per (alternative, cadence): the circular power and each ring's gain over it [%]."""
+    by = {}
+    for r in runs:
+        by.setdefault((r["alternative"], r["cadence_rpm"]), {})[r["ring"]] = r
+    out = []
+    for (n, c), d in by.items():
+        circ = d.get("circular")
+        row = {"alternative": n, "cadence_rpm": c,
+               "circular_W": None if circ is None else circ["mean_crank_power_W"]}
+        for g in ("ellipse", "free"):
+            e = d.get(g)
+            row[f"{g}_W"] = None if e is None else e["mean_crank_power_W"]
+            row[f"{g}_gain_percent"] = (None if e is None or circ is None else
+                                        100.0 * (e["mean_crank_power_W"]
+                                                 / circ["mean_crank_power_W"] - 1.0))
+            row[f"{g}_ratio"] = None if e is None else e["ratio"]
+            row[f"{g}_orientation_deg"] = None if e is None else e["orientation_deg"]
+        out.append(row)
+    return out
+
+
+#: the annealing settings Goffe et al. (1994) recommend (NS 20, NT 5, RT 0.85; notes/literature
+#: sec. 7 and its quick sheet), the ones :func:`paper_anneal` runs
+GOFFE_SA = {"ns": 20, "nt": 5, "rt": 0.85}
+
+
+def paper_anneal(rider: Rider | None = None, cadence_rpm: float = 90.0, *,
+                 max_evals: int = 10_000, seed: int = 0, checkpoint: str | None = None,
+                 resume: bool = False, threads: int | None = None, progress=None) -> dict:
+    """The paper's optimizer as the paper describes it: simulated annealing (method ``"sa"``,
+    :data:`GOFFE_SA`) of the excitation and the free ring from the circle with the default
+    (EMG-timed) excitation, ``max_evals`` evaluations.  Returns its end point (power, ring) and
+    the best point's history: where an annealing of the paper's length stops."""
+    from .study import ring_dict
+
+    rider = Rider.default() if rider is None else rider
+    space = DesignSpace("free")
+    r = optimize(rider, cadence_rpm, ring="free", method="sa", seed=seed, max_evals=max_evals,
+                 x0=space.circle_start(), sa_options=dict(GOFFE_SA), threads=threads,
+                 progress=progress, checkpoint=checkpoint, resume=resume)
+    return {"cadence_rpm": cadence_rpm, "max_evals": max_evals, "seed": seed,
+            "mean_crank_power_W": r.mean_crank_power, "ring": ring_dict(r.ring),
+            "nfev": r.nfev, "message": r.message, "x": [float(v) for v in r.x],
+            "history": np.asarray(r.history).tolist(), "wall_time_s": r.wall_time}

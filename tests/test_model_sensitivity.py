@@ -1,0 +1,151 @@
+"""The model-sensitivity study (chainopt.study.model_sensitivity) on a tiny budget: every
+alternative builds the rider it names, the study's runs and gains, resuming from the saved
+runs (and not reusing a run of other settings), the report and its figures, and the CLI."""
+
+import json
+import math
+import os
+
+import numpy as np
+import pytest
+
+import chainopt
+from chainopt import model_study as M
+from chainopt import report, study
+from chainopt.cli import main
+
+TINY = {"starts": 1, "max_starts": 1, "round_evals": 2, "rtol": 1e-5}
+
+
+@pytest.fixture(scope="module")
+def rider():
+    return chainopt.Rider.default()
+
+
+def test_every_alternative_changes_only_what_it_names(rider):
+    base = rider
+    for name, alt in M.ALTERNATIVES.items():
+        r = M.alternative_rider(name, base)
+        changed = {f for f in ("hip_x", "hip_y", "pelvis_tilt_deg", "spindle_x", "tendon_strain",
+                               "vmax", "passive", "conditional_blend_deg", "fiber_damping",
+                               "tau_act", "tau_deact")
+                   if getattr(r, f) != getattr(base, f)}
+        if r.wraps != base.wraps:
+            changed.add("wraps")
+        assert changed, name
+        ch = alt.changes(base) if callable(alt.changes) else alt.changes
+        assert changed == set(ch), (name, changed)
+        assert alt.source and alt.factor and alt.label
+    assert M.alternative_rider("default", base) is base
+    # the saddle moves the hip 2 cm along the line through it and the crank centre
+    up = M.alternative_rider("saddle+2cm", base)
+    d0, d1 = math.hypot(base.hip_x, base.hip_y), math.hypot(up.hip_x, up.hip_y)
+    assert d1 - d0 == pytest.approx(0.02, abs=1e-12)
+    assert math.atan2(up.hip_y, up.hip_x) == pytest.approx(math.atan2(base.hip_y, base.hip_x),
+                                                           abs=1e-12)
+    t = M.alternative_rider("tau0.5", base)
+    assert (t.tau_act, t.tau_deact) == (0.005, 0.01)
+    with pytest.raises(ValueError, match="unknown alternative"):
+        M.alternative_rider("no-such", base)
+
+
+@pytest.fixture(scope="module")
+def ms(rider, tmp_path_factory):
+    ck = str(tmp_path_factory.mktemp("ms") / "ck")
+    out = study.model_sensitivity(rider, alternatives=["default", "tendon5"],
+                                  rings=("circular", "ellipse"), max_evals=4, cv_options=TINY,
+                                  checkpoint_dir=ck)
+    return out, ck
+
+
+def test_study_runs_and_gains(ms):
+    out, ck = ms
+    assert [(r["alternative"], r["ring"]) for r in out["runs"]] == [
+        ("default", "circular"), ("default", "ellipse"), ("tendon5", "circular"),
+        ("tendon5", "ellipse")]
+    for r in out["runs"]:
+        assert math.isfinite(r["mean_crank_power_W"]) and r["nfev"] <= 4
+        assert r["certificate"]["starts"] == 1
+        assert os.path.exists(os.path.join(ck, f"{r['alternative']}-90rpm-{r['ring']}.json"))
+    g = {x["alternative"]: x for x in out["gains"]}
+    runs = {(r["alternative"], r["ring"]): r for r in out["runs"]}
+    for n in ("default", "tendon5"):
+        c, e = runs[(n, "circular")], runs[(n, "ellipse")]
+        assert g[n]["circular_W"] == c["mean_crank_power_W"]
+        assert g[n]["ellipse_gain_percent"] == pytest.approx(
+            100 * (e["mean_crank_power_W"] / c["mean_crank_power_W"] - 1), rel=1e-12)
+        assert g[n]["ellipse_ratio"] == e["ratio"] and g[n]["free_W"] is None
+    # a different rider: a different optimum
+    assert runs[("tendon5", "circular")]["mean_crank_power_W"] != \
+        runs[("default", "circular")]["mean_crank_power_W"]
+    assert out["alternatives"]["tendon5"]["factor"] == "tendon strain at F0"
+
+
+def test_study_resumes_from_saved_runs_of_the_same_settings(ms, rider, monkeypatch):
+    out, ck = ms
+    calls = []
+    real = M.optimize
+
+    def counted(*a, **k):
+        calls.append(1)
+        return real(*a, **k)
+
+    monkeypatch.setattr(M, "optimize", counted)
+    kw = dict(alternatives=["default", "tendon5"], rings=("circular", "ellipse"),
+              max_evals=4, cv_options=TINY, checkpoint_dir=ck, resume=True)
+    again = study.model_sensitivity(rider, **kw)
+    assert calls == []
+    assert [r["mean_crank_power_W"] for r in again["runs"]] == \
+        [r["mean_crank_power_W"] for r in out["runs"]]
+    # other settings: the saved run is not reused
+    kw.update(alternatives=["default"], rings=("circular",), max_evals=3)
+    study.model_sensitivity(rider, **kw)
+    assert len(calls) == 1
+
+
+def test_report_and_figures(ms, tmp_path):
+    out, _ = ms
+    report.write_model_sensitivity(out, str(tmp_path))
+    text = (tmp_path / "README.md").read_text()
+    assert "| tendon5 | tendon strain at F0: 5 % |" in text
+    assert "Default rider at 90 rpm" in text and "reaches the paper's ring" in text
+    for f in ("tornado_90rpm.png", "pedal_angles.png"):
+        assert (tmp_path / f).stat().st_size > 10_000
+    back = json.loads((tmp_path / "model_sensitivity.json").read_text())
+    assert len(back["runs"]) == 4 and "result" not in back["runs"][0]
+    assert len(back["runs"][0]["x"]) == len(out["runs"][0]["result"]["x"])
+
+
+def test_pedal_angle_curves_cover_the_cycle(ms):
+    out, _ = ms
+    from chainopt._report_model import pedal_angle_curves
+
+    curves = pedal_angle_curves(out, 90.0)
+    assert len(curves) == 2
+    for label, c, p in curves:
+        assert c.min() < 5 and c.max() > 355 and np.all(np.diff(c) >= 0)
+        # the foot stays within a physiological range of angles in the world
+        assert np.all(np.abs(p) < 90)
+
+
+def test_tornado_needs_the_default(ms):
+    out, _ = ms
+    import matplotlib
+    matplotlib.use("Agg")
+    from chainopt.plotting import plot_tornado
+
+    ax = plot_tornado(out, "ratio", ring="ellipse", paper=1.29)
+    assert len(ax.patches) == 1  # one alternative, one bar
+    with pytest.raises(ValueError, match="no default-rider result"):
+        plot_tornado(out, "ratio", cadence_rpm=60.0)
+
+
+def test_cli_model_sensitivity(tmp_path, capsys):
+    out = str(tmp_path / "ms")
+    assert main(["model-sensitivity", "--alternatives", "default", "--rings", "circular",
+                 "--budget", "2", "--starts", "1", "--out", out, "--json"]) == 0
+    gains = json.loads(capsys.readouterr().out)
+    assert gains[0]["alternative"] == "default" and gains[0]["circular_W"] > 0
+    assert os.path.exists(os.path.join(out, "README.md"))
+    with pytest.raises(SystemExit):
+        main(["model-sensitivity", "--workers", "0", "--out", out])
