@@ -28,7 +28,7 @@ def test_every_alternative_changes_only_what_it_names(rider):
         r = M.alternative_rider(name, base)
         changed = {f for f in ("hip_x", "hip_y", "pelvis_tilt_deg", "spindle_x", "tendon_strain",
                                "vmax", "passive", "conditional_blend_deg", "fiber_damping",
-                               "tau_act", "tau_deact")
+                               "tau_act", "tau_deact", "fv_curve")
                    if getattr(r, f) != getattr(base, f)}
         if r.wraps != base.wraps:
             changed.add("wraps")
@@ -75,6 +75,10 @@ def test_study_runs_and_gains(ms):
         assert g[n]["ellipse_gain_percent"] == pytest.approx(
             100 * (e["mean_crank_power_W"] / c["mean_crank_power_W"] - 1), rel=1e-12)
         assert g[n]["ellipse_ratio"] == e["ratio"] and g[n]["free_W"] is None
+    # warm start: the alternative starts at the default rider's optimum of its ring
+    for ring in ("circular", "ellipse"):
+        assert runs[("tendon5", ring)]["settings"]["x0"] == runs[("default", ring)]["result"]["x"]
+        assert "x0" not in runs[("default", ring)]["settings"]
     # a different rider: a different optimum
     assert runs[("tendon5", "circular")]["mean_crank_power_W"] != \
         runs[("default", "circular")]["mean_crank_power_W"]

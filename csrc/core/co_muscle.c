@@ -67,6 +67,130 @@ double co_muscle_fv_inverse(double f) {
   return (sinh((f - CO_FV_D4) / CO_FV_D1) - CO_FV_D3) / CO_FV_D2;
 }
 
+/* The rational force-velocity curves, V = fiber velocity / (scaled) vmax, shortening < 0:
+ *   concentric  f = (1 + V) / (1 - V / k)         (Hill's hyperbola; f(-1) = 0, f(0) = 1),
+ *               continued below V = -1 by its tangent there, f = (1 + V) / (1 + 1 / k);
+ *   eccentric   f = (fmax V + K) / (V + K)         (f(0) = 1, f -> fmax).
+ * Constants (notes/literature secs. 3.1-3.2):
+ *   SIMM default curve (Delp 1990 spline, closed forms fitted there to 4e-7 and 3e-5):
+ *     k = 0.25, fmax = 1.8, K = 0.033;
+ *   SIMM 2-state model (Schutte 1993, gmc.c): k = kv = 0.15, fmax = 1.4,
+ *     K = slope_k kv / (kv + 1) = 0.13 * 0.15 / 1.15;
+ *   Thelen (2003), solved forward from OpenSim's inverse form v(F) (derived): k = Af = 0.25,
+ *     fmax = Flen = 1.8 (gait2392's value), K = (Flen - 1) / (2 + 2 / Af) = 0.08, with V =
+ *     v / (0.25 + 0.75 a).
+ * The branches meet at V = 0 with different slopes (1 + 1/k against (fmax - 1)/K); over
+ * |V| <= CO_FV_JOIN they are joined by cubic Hermite pieces through f(0) = 1 and the branches'
+ * values and slopes at -+CO_FV_JOIN (C1, so that Newton's method and the stiff integrator see a
+ * continuous derivative; tests/c/test_force_velocity.c checks it is increasing). */
+typedef struct {
+  double k, fmax, K;
+} fv_rational;
+
+static fv_rational fv_constants(int curve) {
+  switch (curve) {
+    case CO_FV_HILL: return (fv_rational){0.25, 1.8, 0.033};
+    case CO_FV_SCHUTTE: return (fv_rational){0.15, 1.4, 0.13 * 0.15 / 1.15};
+    default: return (fv_rational){0.25, 1.8, 0.8 / (2.0 + 2.0 / 0.25)}; /* CO_FV_THELEN */
+  }
+}
+
+static double fv_branch(const fv_rational *c, double V, double *df) {
+  if (V >= 0.0) {
+    const double d = V + c->K;
+    *df = c->K * (c->fmax - 1.0) / (d * d);
+    return (c->fmax * V + c->K) / d;
+  }
+  if (V < -1.0) {
+    *df = 1.0 / (1.0 + 1.0 / c->k);
+    return (1.0 + V) * *df;
+  }
+  const double d = 1.0 - V / c->k;
+  *df = (1.0 + 1.0 / c->k) / (d * d);
+  return (1.0 + V) / d;
+}
+
+static double fv_rational_curve(const fv_rational *c, double V, double *df) {
+  const double h = CO_FV_JOIN;
+  if (fabs(V) >= h) return fv_branch(c, V, df);
+  /* two cubic Hermite pieces, [-h, 0] and [0, h], through f(0) = 1 with the mean of the two
+   * branches' slopes at 0 (1 + 1/k and (fmax - 1)/K), so that the isometric force stays F0 */
+  const double s0 = 0.5 * ((1.0 + 1.0 / c->k) + (c->fmax - 1.0) / c->K);
+  double mb;
+  const double xb = V < 0.0 ? -h : h;
+  const double fb = fv_branch(c, xb, &mb);
+  double f0, m0, f1, m1, x0;
+  if (V < 0.0) {
+    x0 = -h, f0 = fb, m0 = mb, f1 = 1.0, m1 = s0;
+  } else {
+    x0 = 0.0, f0 = 1.0, m0 = s0, f1 = fb, m1 = mb;
+  }
+  /* cubic Hermite on [x0, x0 + h] in t = (V - x0) / h */
+  const double t = (V - x0) / h, w = h;
+  const double t2 = t * t, t3 = t2 * t;
+  const double h00 = 2 * t3 - 3 * t2 + 1, h10 = t3 - 2 * t2 + t, h01 = -2 * t3 + 3 * t2,
+               h11 = t3 - t2;
+  *df = ((6 * t2 - 6 * t) * f0 + (3 * t2 - 4 * t + 1) * w * m0 + (-6 * t2 + 6 * t) * f1 +
+         (3 * t2 - 2 * t) * w * m1) / w;
+  return h00 * f0 + h10 * w * m0 + h01 * f1 + h11 * w * m1;
+}
+
+double co_muscle_fv_curve(int curve, double v, double a, double *dfv, double *dfa) {
+  double d, f;
+  if (curve == CO_FV_DEGROOTE) {
+    f = co_muscle_fv(v, &d);
+    if (dfv) *dfv = d;
+    if (dfa) *dfa = 0.0;
+    return f;
+  }
+  const fv_rational c = fv_constants(curve);
+  /* Thelen 2003: the maximal velocity scales with activation, (0.25 + 0.75 a) vmax */
+  const int scaled = curve == CO_FV_THELEN;
+  const double ac = co_clip(a, 0.0, 1.0);
+  const double s = scaled ? 0.25 + 0.75 * ac : 1.0;
+  const double V = v / s;
+  f = fv_rational_curve(&c, V, &d);
+  if (dfv) *dfv = d / s;
+  if (dfa) *dfa = (scaled && a >= 0.0 && a <= 1.0) ? d * (-V / s) * 0.75 : 0.0;
+  return f;
+}
+
+/* The fiber velocity of a rational curve: the root of the increasing
+ *   F(v) = A f_V(v; a) + beta v - target
+ * by Newton's method kept inside a bracket that is widened until it holds the root (F is
+ * asymptotically linear, slope beta > 0, so the root exists and is unique).  Returns v; *fv,
+ * *dfv, *dfa as co_muscle_fv_curve at the root; *vstart is the warm start (v), updated. */
+static double fiber_velocity_rational(int curve, double A, double a, double beta,
+                                      double target, double *vstart, double *fv, double *dfv,
+                                      double *dfa) {
+  double v = (vstart && fabs(*vstart) < 1e6) ? *vstart : 0.0; /* false for NaN */
+  double vl = -HUGE_VAL, vh = HUGE_VAL, d, da;
+  for (int it = 0; it < 100; it++) {
+    const double f = co_muscle_fv_curve(curve, v, a, &d, &da);
+    const double F = A * f + beta * v - target, dF = A * d + beta;
+    const double step = -F / dF;
+    if (fabs(step) <= 1e-12 * (1.0 + fabs(v))) {
+      v += step;
+      break;
+    }
+    if (F > 0)
+      vh = v;
+    else
+      vl = v;
+    double vn = v + step;
+    if (!(vn > vl && vn < vh)) {
+      if (isfinite(vl) && isfinite(vh))
+        vn = 0.5 * (vl + vh);
+      else
+        vn = (F > 0) ? v - (1.0 + fabs(v)) : v + (1.0 + fabs(v));
+    }
+    v = vn;
+  }
+  if (vstart) *vstart = isfinite(v) ? v : NAN;
+  *fv = co_muscle_fv_curve(curve, v, a, dfv, dfa);
+  return v;
+}
+
 /* Tendon force-length, l = tendon length / slack length:
  *   f_T = c1 (exp(kT (l - 1)) - 1) for l > 1, 0 when slack, c1 = 0.2, kT = ln(1 + 1/c1) / eps0
  * so that f_T = 1 at the strain eps0 (De Groote et al. 2016 eq. S3 with OpenSim's c2 = 1,
@@ -202,8 +326,13 @@ void co_passive_moments(int model, const double q[3], const double qd[3], double
  * Musculotendon state (compliant tendon, pennation at constant thickness: l_M sin(alpha) =
  * l_opt sin(alpha0), Zajac 1989): tendon force and the fiber velocity that balances it,
  *   F_T / (F0 cos alpha) = a f_L(l) f_V(v) + f_PE(l) + beta_d v,
- * solved for v by safeguarded Newton (the left side is increasing in v for beta_d > 0).
+ * solved for v by safeguarded Newton (the left side is increasing in v for beta_d > 0), in
+ * w = asinh(d2 v + d3) for De Groote's curve and in v for the rational ones (m->fv_curve); the
+ * warm start *wstart is w or v accordingly.
  * ------------------------------------------------------------------------------------------- */
+static double fiber_velocity_degroote(double A, double beta, double target, double *wstart,
+                                      double *fv_out, double *dfv_out);
+
 void co_muscle_state(const co_model *m, const co_actuator *ac, double a, double lm,
                      double lmt, double *wstart, mus *o) {
   o->warn_penn = o->warn_lm = 0;
@@ -238,6 +367,33 @@ void co_muscle_state(const co_model *m, const co_actuator *ac, double a, double 
   const double sec = 1.0 / cosa;
   const double target = fT * sec - fp; /* = a fl fv(v) + beta v */
   const double A = ac_ * fl, beta = m->fiber_damping;
+  double v, fv, dfv, dfa = 0.0;
+  if (m->fv_curve != CO_FV_DEGROOTE) {
+    v = fiber_velocity_rational(m->fv_curve, A, a, beta, target, wstart, &fv, &dfv, &dfa);
+  } else {
+    v = fiber_velocity_degroote(A, beta, target, wstart, &fv, &dfv);
+  }
+  const double dphi = A * dfv + beta;
+  /* implicit derivatives of phi(v; a, lm, lmt) = 0 */
+  const double dtarget_dlm = dfT * dltn_dlm * sec + fT * dsec_dlm - dfp;
+  const double dtarget_dlmt = dfT * dltn_dlmt * sec;
+  /* d(a f_L f_V(v; a))/da: f_L f_V, and Thelen's scaled vmax through d f_V/d a */
+  const double dphi_da = (a >= 0.0 && a <= 1.0) ? fl * fv + A * dfa : 0.0;
+  const double dphi_dlm = ac_ * dfl * fv - dtarget_dlm;
+  o->ft = ac->f0 * fT;
+  o->v = v;
+  o->cosa = cosa;
+  o->dft_dlm = ac->f0 * dfT * dltn_dlm;
+  o->dft_dlmt = ac->f0 * dfT * dltn_dlmt;
+  o->dv_da = -dphi_da / dphi;
+  o->dv_dlm = -dphi_dlm / dphi;
+  o->dv_dlmt = dtarget_dlmt / dphi;
+}
+
+/* The fiber velocity of De Groote's curve: the root of A f_V(v) + beta v = target, returned
+ * with f_V and d f_V / d v there; *wstart is the warm start (w below), updated. */
+static double fiber_velocity_degroote(double A, double beta, double target, double *wstart,
+                                      double *fv_out, double *dfv_out) {
   /* Solve in w = asinh(d2 v + d3), where f_V = d1 w + d4 (De Groote et al. 2016 eq. S4):
    *   F(w) = A (d1 w + d4) + beta (sinh w - d3) / d2 - target = 0,
    * F is strictly decreasing (d1, d2 < 0), convex for w < 0 and concave for w > 0; Newton from
@@ -305,23 +461,9 @@ void co_muscle_state(const co_model *m, const co_actuator *ac, double a, double 
    * model (a difference-quotient probe can stretch a tendon to 1e22 F0) gives w ~ -1e7, from
    * which the next solve would start in overflow */
   if (wstart) *wstart = (fabs(w) < 30.0) ? w : NAN;
-  const double v = (sh - d3) / d2;
-  const double fv = d1 * w + d4;
-  const double dfv = d1 * d2 / ch; /* d f_V / d v */
-  const double dphi = A * dfv + beta;
-  /* implicit derivatives of phi(v; a, lm, lmt) = 0 */
-  const double dtarget_dlm = dfT * dltn_dlm * sec + fT * dsec_dlm - dfp;
-  const double dtarget_dlmt = dfT * dltn_dlmt * sec;
-  const double dphi_da = (a >= 0.0 && a <= 1.0) ? fl * fv : 0.0;
-  const double dphi_dlm = ac_ * dfl * fv - dtarget_dlm;
-  o->ft = ac->f0 * fT;
-  o->v = v;
-  o->cosa = cosa;
-  o->dft_dlm = ac->f0 * dfT * dltn_dlm;
-  o->dft_dlmt = ac->f0 * dfT * dltn_dlmt;
-  o->dv_da = -dphi_da / dphi;
-  o->dv_dlm = -dphi_dlm / dphi;
-  o->dv_dlmt = dtarget_dlmt / dphi;
+  *fv_out = d1 * w + d4;
+  *dfv_out = d1 * d2 / ch; /* d f_V / d v */
+  return (sh - d3) / d2;
 }
 
 void co_muscle_force(const co_model *m, int k, double a, double lm, double lmt, double *ft,

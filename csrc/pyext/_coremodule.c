@@ -33,7 +33,9 @@ static void curve_fn(const void *ctx, double x, double *f, double *df) {
     case 1: *f = co_muscle_fl_passive(x, df); break;
     case 2: *f = co_muscle_fv(x, df); break;
     case 3: *f = co_tendon_force(x, c->strain, df); break;
-    default: *f = co_muscle_fv_inverse(x); *df = NAN; break;
+    case 4: *f = co_muscle_fv_inverse(x); *df = NAN; break;
+    /* the force-velocity curves by enum co_fv_curve; the third argument is the activation */
+    default: *f = co_muscle_fv_curve(c->kind - 5, x, c->strain, df, NULL); break;
   }
 }
 
@@ -47,17 +49,27 @@ static PyObject *py_curve(PyObject *self, PyObject *args) {
     PyErr_Format(PyExc_TypeError, "curve name must be a str, got %R", oname);
     return NULL;
   }
-  if (!(name = PyUnicode_AsUTF8(oname)) || opt_double(ostrain, "tendon_strain", &c.strain))
-    return NULL;
-  static const char *names[5] = {"fl_active", "fl_passive", "fv", "tendon", "fv_inverse"};
-  for (int i = 0; i < 5; i++)
+  if (!(name = PyUnicode_AsUTF8(oname))) return NULL;
+  static const char *names[9] = {"fl_active", "fl_passive", "fv",        "tendon",   "fv_inverse",
+                                  "fv_degroote", "fv_hill", "fv_schutte", "fv_thelen"};
+  for (int i = 0; i < 9; i++)
     if (!strcmp(name, names[i])) c.kind = i;
   if (c.kind < 0 || strlen(name) != (size_t)PyUnicode_GET_LENGTH(oname)) {
     PyErr_Format(PyExc_ValueError,
-                 "curve must be 'fl_active', 'fl_passive', 'fv', 'fv_inverse' or 'tendon', got "
-                 "%R", oname);
+                 "curve must be 'fl_active', 'fl_passive', 'fv', 'fv_inverse', 'tendon', "
+                 "'fv_degroote', 'fv_hill', 'fv_schutte' or 'fv_thelen', got %R", oname);
     return NULL;
   }
+  if (c.kind >= 5) { /* the fv curves' third argument: the activation, default 1 */
+    c.strain = 1.0;
+    if (opt_double(ostrain, "activation", &c.strain)) return NULL;
+    if (!(c.strain >= 0.0 && c.strain <= 1.0)) {
+      PyErr_Format(PyExc_ValueError, "activation must be in [0, 1], got %R", ostrain);
+      return NULL;
+    }
+    return map_array2(ox, "x", curve_fn, &c);
+  }
+  if (opt_double(ostrain, "tendon_strain", &c.strain)) return NULL;
   if (!(c.strain > 0) || !isfinite(c.strain)) {
     PyErr_Format(PyExc_ValueError, "tendon_strain must be finite and > 0, got %R", ostrain);
     return NULL;
@@ -178,8 +190,9 @@ static PyMethodDef methods[] = {
      "status 0 = ok, otherwise the failing point's co_simulate status; residual=True also returns "
      "each point's relative energy residual (nan on failure)."},
     {"curve", py_curve, METH_VARARGS,
-     "curve(name, x[, tendon_strain]) -> (f, df): muscle curves 'fl_active', 'fl_passive', 'fv', "
-     "'fv_inverse', 'tendon'."},
+     "curve(name, x[, p]) -> (f, df): muscle curves 'fl_active', 'fl_passive', 'fv', "
+     "'fv_inverse', 'tendon' (p: tendon_strain) and the force-velocity curves 'fv_degroote', "
+     "'fv_hill', 'fv_schutte', 'fv_thelen' (p: activation, default 1)."},
     {"passive_moments", py_passive_moments, METH_VARARGS,
      "passive_moments(model, q, qd, damping) -> M: passive joint moments of flat (hip, knee, "
      "ankle) triples [N m]."},

@@ -128,6 +128,20 @@ def fingerprint(settings) -> str:
     return hashlib.sha256(_canonical(encode(settings)).encode()).hexdigest()[:32]
 
 
+#: model-spec fields added after runs were first saved, left out of a rider's fingerprint while
+#: they hold these values (the physics of the runs saved before them), so that those runs stay
+#: valid; any other value is part of the fingerprint
+SPEC_ADDED = {"fv_curve": 0}
+
+
+def rider_fingerprint(rider) -> str:
+    """:func:`fingerprint` of ``rider.spec()`` without the :data:`SPEC_ADDED` fields at their
+    values."""
+    spec = {k: v for k, v in rider.spec().items()
+            if not (k in SPEC_ADDED and v == SPEC_ADDED[k])}
+    return fingerprint(spec)
+
+
 def checksum(key: str, settings, state) -> str:
     """The integrity checksum of an entry: SHA-256 of the canonical JSON of its key and its
     encoded settings and state."""
@@ -962,7 +976,7 @@ def optimize_settings(rider, cadence_rpm, ring, method, seed, max_evals, x0, cha
     """What determines an optimization's course (not threads or progress, which do not)."""
     ring_key = ring if isinstance(ring, str) else {"params": list(ring.params),
                                                    "teeth": getattr(ring, "teeth", None)}
-    return {"kind": "chainopt.optimize", "version": 1, "rider": fingerprint(rider.spec()),
+    return {"kind": "chainopt.optimize", "version": 1, "rider": rider_fingerprint(rider),
             "cadence_rpm": cadence_rpm, "ring": ring_key, "method": method, "seed": seed,
             "max_evals": max_evals, "x0": x0, "chains": chains, "rtol": rtol, "atol": atol,
             "mode": mode, "cycles": cycles,

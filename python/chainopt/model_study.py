@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _validate as V
-from ._checkpoint import atomic_write_text, fingerprint
+from ._checkpoint import atomic_write_text, rider_fingerprint
 from .design import DesignSpace
 from .optimize import optimize
 from .rider import Rider
@@ -71,6 +71,19 @@ _FIT = ("the default seating's knee flexion at bottom dead centre, 30-35 deg, ag
         "the bike-fit norm of 32-42 deg (notes/literature sec. 2.4): +-2 cm spans it")
 #: the alternatives, one factor at a time from the default rider (name -> Alternative)
 ALTERNATIVES = {
+    "fv-hill": Alternative("force-velocity", "SIMM default (Hill, ecc. 1.8)",
+                           {"fv_curve": "hill"},
+                           "SIMM's default curve (Delp 1990), the kind of software the paper "
+                           "used: Hill's hyperbola (curvature 0.25) and an eccentric asymptote "
+                           "of 1.8 (notes/literature sec. 3.1)"),
+    "fv-schutte": Alternative("force-velocity", "SIMM 2-state (ecc. 1.4)",
+                              {"fv_curve": "schutte"},
+                              "SIMM's 2-state muscle model (Schutte 1993, gmc.c): kv 0.15 and "
+                              "an eccentric plateau of 1.4 (notes/literature sec. 3.1)"),
+    "fv-thelen": Alternative("force-velocity", "Thelen 2003 (a-scaled vmax)",
+                             {"fv_curve": "thelen"},
+                             "Thelen 2003, gait2392's own muscle class: Af 0.25, Flen 1.8, "
+                             "vmax scaled by 0.25 + 0.75 a (notes/literature sec. 3.2)"),
     "saddle+2cm": Alternative("saddle height", "+2 cm", _seat(+0.02), _FIT),
     "saddle-2cm": Alternative("saddle height", "-2 cm", _seat(-0.02), _FIT),
     "tilt+10": Alternative("pelvis tilt", "-10 deg (upright)",
@@ -155,14 +168,18 @@ def _sensitivity_task(task: dict) -> dict:
     base = _run_file(task["checkpoint_dir"], name, cad, ring) if task["checkpoint_dir"] else None
     rider = alternative_rider(name, task["rider"])
     # what decides the run: a saved run of other settings is not reused
-    settings = {"rider": fingerprint(rider.spec()), "max_evals": task["max_evals"],
+    settings = {"rider": rider_fingerprint(rider), "max_evals": task["max_evals"],
                 "cv_options": task["cv_options"], "seed": task["seed"]}
+    x0 = task.get("x0")
+    if x0 is not None:
+        settings["x0"] = [float(v) for v in x0]
     if base and task["resume"] and os.path.exists(base + ".json"):
         with open(base + ".json", encoding="utf-8") as fh:
             saved = json.load(fh)
         if saved.get("settings") == json.loads(json.dumps(settings)):
             return saved
     r = optimize(rider, cad, ring=ring, method="converge", seed=task["seed"],
+                 x0=None if x0 is None else np.asarray(x0, float),
                  max_evals=task["max_evals"], cv_options=task["cv_options"],
                  threads=task["threads"], progress=False,
                  checkpoint=None if base is None else base + ".ckpt", resume=task["resume"])
@@ -191,7 +208,8 @@ def model_sensitivity(rider: Rider | None = None, alternatives=None, cadences=(9
                       rings=RINGS, *, max_evals: int = 3000, cv_options=MODEL_CV_OPTIONS,
                       seed: int = 0,
                       checkpoint_dir: str | None = None, resume: bool = False,
-                      executor="serial", threads: int = 1, progress=None) -> dict:
+                      warm_start: bool = True, executor="serial", threads: int = 1,
+                      progress=None) -> dict:
     """Re-optimize ``rings`` at ``cadences`` for each of ``alternatives`` (names of
     :data:`ALTERNATIVES`, and ``"default"`` for the rider as given; all of
     :data:`DEFAULT_ORDER` by default), one factor at a time from ``rider`` (default
@@ -204,7 +222,14 @@ def model_sensitivity(rider: Rider | None = None, alternatives=None, cadences=(9
     point, and for each alternative and cadence the gains of the ellipse and the free ring over
     its circular optimum (``"gains"``).  ``executor``: as :func:`chainopt.parallel.map_study`
     (``"serial"`` by default, ``"processes"`` one run per core); ``threads`` per run.
-    ``checkpoint_dir``/``resume``: see the module docstring."""
+    ``checkpoint_dir``/``resume``: see the module docstring.
+
+    ``warm_start``: the default rider is optimized first (it is always part of the result),
+    and each alternative's starts begin at the default rider's optimum of the same ring and
+    cadence (the first start there, the others perturbed around it, as
+    ``cv_options["spread"]``); else from :meth:`DesignSpace.effort_start` as the default
+    rider.  Measured on the default rider at 90 rpm: from the effort start the circle needed
+    11 starts for 3 to agree (the others ending at 909 W, or where the leg cannot follow)."""
     from .parallel import map_study
 
     names = list(DEFAULT_ORDER if alternatives is None else alternatives)
@@ -215,11 +240,28 @@ def model_sensitivity(rider: Rider | None = None, alternatives=None, cadences=(9
     for g in rings:
         V.choice("ring", g, RINGS)
     max_evals = V.integer("max_evals", max_evals, lo=1)
-    tasks = [{"alternative": n, "cadence_rpm": c, "ring": g, "rider": rider, "seed": seed,
-              "max_evals": max_evals, "cv_options": cv_options, "threads": threads,
-              "checkpoint_dir": checkpoint_dir, "resume": bool(resume)}
-             for c in cads for n in names for g in rings]
-    runs = map_study(_sensitivity_task, tasks, executor=executor, progress=progress)
+    def task(n, c, g, x0=None):
+        return {"alternative": n, "cadence_rpm": c, "ring": g, "rider": rider, "seed": seed,
+                "max_evals": max_evals, "cv_options": cv_options, "threads": threads,
+                "checkpoint_dir": checkpoint_dir, "resume": bool(resume), "x0": x0}
+
+    if warm_start:
+        if BASELINE not in names:
+            names.insert(0, BASELINE)
+        first = [task(BASELINE, c, g) for c in cads for g in rings]
+        base_runs = map_study(_sensitivity_task, first, executor=executor, progress=progress)
+        x0 = {(r["cadence_rpm"], r["ring"]): r["result"]["x"] for r in base_runs}
+        rest = [task(n, c, g, x0[(c, g)]) for c in cads for n in names if n != BASELINE
+                for g in rings]
+        runs = base_runs + map_study(_sensitivity_task, rest, executor=executor,
+                                     progress=progress)
+    else:
+        runs = map_study(_sensitivity_task, [task(n, c, g) for c in cads for n in names
+                                             for g in rings],
+                         executor=executor, progress=progress)
+    order = {n: i for i, n in enumerate(names)}
+    runs.sort(key=lambda r: (cads.index(r["cadence_rpm"]), order[r["alternative"]],
+                             list(rings).index(r["ring"])))
     return {"runs": runs, "gains": _gains(runs),
             "alternatives": {n: ({"factor": "default", "label": "default", "source": ""}
                                  if n == BASELINE else

@@ -81,6 +81,12 @@ ACTUATORS = (
 
 #: Passive joint-moment models (notes: literature sec. 1).
 PASSIVE_MODELS = {"none": 0, "anderson": 1, "riener_edrich": 2, "davy_audu": 3}
+#: force-velocity curves (the C core's enum co_fv_curve, csrc/core/co_muscle.c):
+#: ``"degroote"`` De Groote et al. 2016 (default, smooth), ``"hill"`` SIMM's default curve (Delp
+#: 1990: Hill's hyperbola, eccentric asymptote 1.8), ``"schutte"`` SIMM's 2-state model
+#: (Schutte 1993: eccentric asymptote 1.4), ``"thelen"`` Thelen 2003 (gait2392's own muscle
+#: class: Af 0.25, Flen 1.8, vmax scaled by 0.25 + 0.75 a); notes/literature secs. 3.1-3.3
+FV_CURVES = {"degroote": 0, "hill": 1, "schutte": 2, "thelen": 3}
 
 _BODY = {"pelvis": 0, "femur": 1, "tibia": 2, "calcn": 3}
 _KIND = {"fixed": 0, "conditional": 1, "moving": 2}
@@ -224,7 +230,8 @@ class Rider:
     Muscle model: ``tau_act``, ``tau_deact`` [s] (paper: 10 and 20 ms); ``tendon_strain`` at F0
     (0.033, gait2392 FmaxTendonStrain = Zajac's generic tendon); ``fiber_damping`` (normalized,
     makes the fiber velocity well defined at zero activation); ``vmax`` [optimal fiber lengths /
-    s] (10, Zajac 1989 and the paper's Fig. 7).  Passive joint moments: ``passive`` one of
+    s] (10, Zajac 1989 and the paper's Fig. 7); ``fv_curve`` the force-velocity curve, one of
+    ``FV_CURVES``.  Passive joint moments: ``passive`` one of
     ``PASSIVE_MODELS``; ``joint_damping`` [N m s / rad].  ``conditional_blend_deg``: half-width
     of the smoothed switch of gait2392's conditional path points (0 = the exact switch).
     Initial state: the foot at ``pedal_angle0_deg`` in the world (default 20 deg toe down)
@@ -262,6 +269,7 @@ class Rider:
     tendon_strain: float = 0.033
     fiber_damping: float = 0.01
     vmax: float = 10.0
+    fv_curve: str = "degroote"
     passive: str = "anderson"
     joint_damping: float = 0.1
     conditional_blend_deg: float = 3.0
@@ -324,6 +332,7 @@ class Rider:
         V.real("conditional_blend_deg", self.conditional_blend_deg, lo=0.0, hi=20.0)
         V.real("gravity", self.gravity, lo=0.0, hi=100.0)
         V.choice("passive", self.passive, tuple(PASSIVE_MODELS))
+        V.choice("fv_curve", self.fv_curve, tuple(FV_CURVES))
         if not isinstance(self.model, dict) or "muscles" not in self.model:
             raise TypeError("model must be a dict from chainopt.osim.read_osim")
         _check_model(self.model)
@@ -474,6 +483,7 @@ class Rider:
             crank_length=self.crank_length, gravity=self.gravity, tau_act=self.tau_act,
             tau_deact=self.tau_deact, tendon_strain=self.tendon_strain,
             fiber_damping=self.fiber_damping, vmax=self.vmax,
+            fv_curve=FV_CURVES[self.fv_curve],
             pennation_max=math.acos(0.1), lm_min=0.2,
             cond_width=math.radians(self.conditional_blend_deg),
             passive_model=PASSIVE_MODELS[self.passive], joint_damping=self.joint_damping,

@@ -1,5 +1,6 @@
 /* test_force_velocity.c - the force-velocity curve of De Groote et al. (2016) eq. S4 as
- * co_muscle_fv computes it, its inverse and its derivative. */
+ * co_muscle_fv computes it, its inverse and its derivative; the rational curves of
+ * co_muscle_fv_curve (SIMM's default, Schutte's, Thelen's) against their published forms. */
 #include <math.h>
 
 #include "chainopt/co_model.h"
@@ -65,7 +66,96 @@ static void test_derivative(void) {
   }
 }
 
+/* SIMM's default force-velocity spline (Delp 1990; OpenSim Delp1990Muscle_Deprecated.cpp, as
+ * listed in notes/literature sec. 3.1) at v = -0.95 ... -0.05 and 0.05 ... 1.0 in steps of
+ * 0.05 (v normalized by vmax); the closed forms match it within 4e-7 (concentric) and, measured
+ * here, 8.6e-5 (eccentric, largest at v = 0.05; the notes give 3e-5) */
+static const double SIMM_CONC[19] = {0.010417, 0.021739, 0.034091, 0.047619, 0.0625,
+                                     0.078947, 0.097222, 0.117647, 0.140625, 0.166667,
+                                     0.196429, 0.230769, 0.270833, 0.318182, 0.375,
+                                     0.444444, 0.53125,  0.642857, 0.791667};
+static const double SIMM_ECC[20] = {1.482014, 1.601571, 1.655791, 1.686739, 1.706751,
+                                    1.720753, 1.731099, 1.739055, 1.745365, 1.750490,
+                                    1.754736, 1.758312, 1.761364, 1.763999, 1.766298,
+                                    1.768321, 1.770115, 1.771717, 1.773155, 1.774455};
+
+static void test_simm_curve(void) {
+  for (int i = 0; i < 19; i++)
+    CHECK_CLOSE(co_muscle_fv_curve(CO_FV_HILL, -0.95 + 0.05 * i, 1.0, NULL, NULL),
+                SIMM_CONC[i], 1e-6);
+  for (int i = 0; i < 20; i++)
+    CHECK_CLOSE(co_muscle_fv_curve(CO_FV_HILL, 0.05 * (i + 1), 1.0, NULL, NULL), SIMM_ECC[i],
+                1e-4);
+}
+
+/* Schutte's 2-state SIMM model solved forward (notes/literature sec. 3.1, from gmc.c
+ * calc_fiber_velocity): kv (1 + v) / (kv - v) shortening, (1.4 v + K) / (v + K) lengthening,
+ * kv = 0.15, K = 0.13 kv / (kv + 1) */
+static void test_schutte_curve(void) {
+  const double kv = 0.15, K = 0.13 * kv / (kv + 1.0);
+  CHECK_CLOSE(K, 0.01696, 1e-5);
+  for (double v = -1.0; v <= -CO_FV_JOIN; v += 0.03)
+    CHECK_CLOSE(co_muscle_fv_curve(CO_FV_SCHUTTE, v, 0.7, NULL, NULL),
+                kv * (1 + v) / (kv - v), 1e-14);
+  for (double v = CO_FV_JOIN; v <= 2.0; v += 0.03)
+    CHECK_CLOSE(co_muscle_fv_curve(CO_FV_SCHUTTE, v, 0.7, NULL, NULL),
+                (1.4 * v + K) / (v + K), 1e-14);
+}
+
+/* Thelen (2003) in OpenSim's inverse form (notes/literature sec. 3.2): with fiber force F =
+ * a f_L f_V (f_L = 1 here), v = (0.25 + 0.75 a)(F - a)/b, b = a + F/Af for F <= a, else
+ * b = (2 + 2/Af)(a Flen - F)/(Flen - 1); Af = 0.25, Flen = 1.8 (gait2392) */
+static void test_thelen_curve(void) {
+  const double Af = 0.25, Flen = 1.8;
+  for (double a = 0.1; a <= 1.0; a += 0.3) {
+    const double s = 0.25 + 0.75 * a;
+    for (double v = -0.99 * s; v <= 3.0 * s; v += 0.021 * s) {
+      if (fabs(v / s) < CO_FV_JOIN) continue;
+      const double F = a * co_muscle_fv_curve(CO_FV_THELEN, v, a, NULL, NULL);
+      const double b = F <= a ? a + F / Af : (2 + 2 / Af) * (a * Flen - F) / (Flen - 1);
+      CHECK_CLOSE(s * (F - a) / b, v, 1e-12 * (1 + fabs(v)));
+    }
+  }
+}
+
+/* every curve: f_V(0) = 1, f_V(-1) = 0 at full activation, increasing, and its derivatives
+ * (in v and, for Thelen's, in a) match central differences, through the join */
+static void test_rational_curves_smooth(void) {
+  for (int c = CO_FV_HILL; c <= CO_FV_THELEN; c++) {
+    CHECK_CLOSE(co_muscle_fv_curve(c, 0.0, 0.4, NULL, NULL), 1.0, 1e-15);
+    CHECK_CLOSE(co_muscle_fv_curve(c, -1.0, 1.0, NULL, NULL), 0.0, 1e-15);
+    double prev = -HUGE_VAL, dprev = NAN;
+    for (double v = -1.5; v <= 1.5; v += 1e-4) {
+      double d, da;
+      const double f = co_muscle_fv_curve(c, v, 0.6, &d, &da);
+      CHECK(f > prev);
+      CHECK(d > 0.0);
+      if (isfinite(dprev)) CHECK(fabs(d - dprev) < 0.05 * (1.0 + fabs(d))); /* C1 */
+      prev = f, dprev = d;
+    }
+    for (double v = -1.2; v <= 1.2; v += 0.0033) {
+      double d, da;
+      const double h = 1e-7;
+      co_muscle_fv_curve(c, v, 0.6, &d, &da);
+      const double fd = (co_muscle_fv_curve(c, v + h, 0.6, NULL, NULL) -
+                         co_muscle_fv_curve(c, v - h, 0.6, NULL, NULL)) / (2 * h);
+      const double fa = (co_muscle_fv_curve(c, v, 0.6 + h, NULL, NULL) -
+                         co_muscle_fv_curve(c, v, 0.6 - h, NULL, NULL)) / (2 * h);
+      CHECK_CLOSE(d, fd, 1e-6 * (1.0 + fabs(fd)));
+      CHECK_CLOSE(da, fa, 1e-6 * (1.0 + fabs(fa)));
+      if (c != CO_FV_THELEN) CHECK(da == 0.0);
+    }
+  }
+  /* the default curve through the same interface */
+  CHECK_CLOSE(co_muscle_fv_curve(CO_FV_DEGROOTE, 0.3, 0.2, NULL, NULL), co_muscle_fv(0.3, NULL),
+              0.0);
+}
+
 int main(void) {
+  test_simm_curve();
+  test_schutte_curve();
+  test_thelen_curve();
+  test_rational_curves_smooth();
   test_constants();
   test_values();
   test_inverse();

@@ -43,6 +43,13 @@ enum co_passive_model {
   CO_PASSIVE_RIENER = 2,     /* Riener & Edrich (1999) whole-joint passive moments */
   CO_PASSIVE_DAVY_AUDU = 3   /* Davy & Audu (1987) hip and knee (Audu 1985 constants), ankle RE99 */
 };
+/* force-velocity curves (co_muscle_fv_curve; notes/literature secs. 3.1-3.3) */
+enum co_fv_curve {
+  CO_FV_DEGROOTE = 0, /* De Groote et al. (2016) eq. S4, OpenSim's constants (the default) */
+  CO_FV_HILL = 1,     /* SIMM's default curve (Delp 1990): Hill hyperbola, eccentric to 1.8 */
+  CO_FV_SCHUTTE = 2,  /* SIMM's 2-state model (Schutte 1993): kv 0.15, eccentric to 1.4 */
+  CO_FV_THELEN = 3    /* Thelen (2003): Af 0.25, Flen 1.8 (gait2392), vmax x (0.25 + 0.75 a) */
+};
 enum co_linsolver { CO_LS_ARROW = 0, CO_LS_DENSE = 1 };
 
 /* Forsythe-Malcolm-Moler cubic interpolating spline as OpenSim's SimmSpline: value
@@ -115,6 +122,7 @@ typedef struct co_model {
   double tendon_strain;      /* tendon strain at F0 [-] */
   double fiber_damping;      /* normalized fiber damping beta (force / F0 per unit v/vmax) */
   double vmax;               /* maximum contraction velocity [optimal fiber lengths / s] */
+  int fv_curve;              /* enum co_fv_curve */
   double pennation_max;      /* largest pennation angle [rad] */
   double lm_min;             /* smallest normalized fiber length used in the curves */
   double cond_width;         /* half-width of the smoothed conditional-point switch [rad] */
@@ -156,6 +164,8 @@ typedef struct co_model {
   X(tendon_strain, REAL, 1, "", 0.0, HUGE_VAL, OO, "tendon strain at F0")                    \
   X(fiber_damping, REAL, 1, "", 0.0, HUGE_VAL, OO, "normalized fiber damping")               \
   X(vmax, REAL, 1, "lopt/s", 0.0, HUGE_VAL, OO, "maximum contraction velocity")               \
+  X(fv_curve, INT, 1, "", CO_FV_DEGROOTE, CO_FV_THELEN, CC,                                   \
+    "force-velocity curve (enum co_fv_curve)")                                                 \
   X(pennation_max, REAL, 1, "rad", 0.0, 1.5707963267948966, OO, "largest pennation angle")    \
   X(lm_min, REAL, 1, "", 0.0, 1.0, OO, "smallest normalized fiber length in the curves")     \
   X(cond_width, REAL, 1, "rad", 0.0, HUGE_VAL, CO, "half-width of the conditional-point blend") \
@@ -203,6 +213,11 @@ double co_muscle_fl_passive(double lm, double *dfp); /* De Groote et al. 2016, C
  * (0, CO_FV_AT_VMAX) */
 #define CO_FV_GUESS_MAX 1.79
 double co_muscle_fv(double v, double *dfv);          /* v = fiber velocity / vmax */
+/* f_V of curve `curve` (enum co_fv_curve) at v = fiber velocity / vmax and activation a (only
+ * Thelen's depends on it, through its scaled vmax); *dfv = d f_V / d v, *dfa = d f_V / d a at
+ * fixed v (either may be NULL).  The rational curves are joined C1 over |V| <= CO_FV_JOIN. */
+double co_muscle_fv_curve(int curve, double v, double a, double *dfv, double *dfa);
+#define CO_FV_JOIN 0.01
 double co_muscle_fv_inverse(double f);
 /* half-width of the tendon's smoothed toe region, as a fraction of the strain at F0 */
 #define CO_TENDON_TOE 0.2

@@ -1,0 +1,85 @@
+"""The force-velocity curves a rider may use (Rider.fv_curve; csrc/core/co_muscle.c
+co_muscle_fv_curve): every curve set gives the tendon force F0 cos(alpha0) at the optimal fiber
+length, full activation and zero velocity; the curves through the Python kernel; a simulation's
+energy balance and the adjoint gradient against central differences with each.  The curves'
+published forms are checked in tests/c/test_force_velocity.c."""
+
+import math
+
+import numpy as np
+import pytest
+
+import chainopt
+from chainopt import _core
+from chainopt.rider import FV_CURVES
+
+from test_adjoint import adjoint_gradient
+from test_sensitivity import SPACE, agreement, design, fd_gradient
+
+#: e_i bound against central differences (the measure of tests/test_sensitivity.py, rtol
+#: 1e-10) with Thelen's curve on the oval: 10 x the measured 2.2e-5 (VAS A); measured with the
+#: other curves on the circle and the oval: at most 8.1e-5 (schutte, oval, SOL mu)
+FD_TOL = 2.2e-4
+
+
+@pytest.mark.parametrize("curve", sorted(FV_CURVES))
+@pytest.mark.parametrize("strain", [0.01, 0.033, 0.05])
+def test_static_tendon_force_is_f0_cos_alpha0(curve, strain):
+    rider = chainopt.Rider.default(fv_curve=curve, tendon_strain=strain)
+    kt = math.log(6.0) / strain  # the tendon curve of co_tendon_force: f_T(strain0) = 1
+    for k, a in enumerate(rider.actuator_parameters()):
+        c0 = math.cos(a["alpha0"])
+        e = math.log(1.0 + c0 / 0.2) / kt  # f_T(e) = cos(alpha0)
+        lmt = a["lopt"] * c0 + a["lts"] * (1.0 + e)
+        ft, v = rider.core.muscle_force(k, 1.0, 1.0, lmt)
+        assert ft == pytest.approx(a["f0"] * c0, rel=1e-12), (curve, strain, k)
+        assert v == pytest.approx(0.0, abs=1e-10)
+
+
+def test_curve_kernels():
+    v = np.array([-1.0, -0.5, 0.0, 0.5])
+    f, _ = _core.curve("fv_degroote", v)
+    np.testing.assert_array_equal(f, _core.curve("fv", v)[0])
+    f, _ = _core.curve("fv_hill", v)
+    # SIMM's default spline at -0.5 and 0.5 (notes/literature sec. 3.1): 0.166667, 1.750490
+    np.testing.assert_allclose(f, [0.0, 0.166667, 1.0, 1.750490], atol=1e-4)
+    # Thelen's vmax scales with activation: at a = 0.2 the curve reaches 0 at v = -0.4
+    f, _ = _core.curve("fv_thelen", np.array([-0.4, -1.0]), 0.2)
+    assert f[0] == pytest.approx(0.0, abs=1e-15) and f[1] < 0
+    with pytest.raises(ValueError, match="activation"):
+        _core.curve("fv_thelen", v, 1.5)
+    with pytest.raises(ValueError, match="fv_thelen"):
+        _core.curve("fv_nope", v)
+
+
+def test_rider_checks_the_curve():
+    with pytest.raises(ValueError, match="fv_curve"):
+        chainopt.Rider.default(fv_curve="zajac")
+    assert chainopt.Rider.default().fv_curve == "degroote"
+
+
+@pytest.mark.parametrize("curve", ["hill", "schutte", "thelen"])
+def test_simulation_with_each_curve_closes_its_energy_balance(curve):
+    """The energy residual of the default path stays at the default curve's level (4.5e-5 at
+    rtol 1e-5 on this design, measured; 1.2e-5 to 4.7e-5 with these curves)."""
+    rider = chainopt.Rider.default(fv_curve=curve)
+    sp = chainopt.DesignSpace("circular")
+    exc, ring = sp.decode(sp.effort_start())
+    s = chainopt.simulate(rider, ring, exc, 90.0, record=False)
+    assert s.mean_crank_power > 100.0
+    assert s.energy_residual < 5e-4
+    p = {c: chainopt.simulate(chainopt.Rider.default(fv_curve=c), ring, exc, 90.0,
+                              record=False).mean_crank_power for c in ("degroote", curve)}
+    assert p["degroote"] != p[curve]
+
+
+def test_thelen_gradient_matches_central_differences():
+    """The curve whose f_V depends on activation (the adjoint's d f_V / d a term): measured
+    e_i at most 2.2e-5 (oval, VAS A)."""
+    rider = chainopt.Rider.default(fv_curve="thelen")
+    x = design("oval")
+    g = adjoint_gradient(rider.core, x, 1e-10)
+    d = fd_gradient(rider, x, (12, 21, 40), rtol=1e-10)
+    e = agreement(g, d)
+    worst = max(e, key=e.get)
+    assert e[worst] <= FD_TOL, (SPACE.names[worst], e)
