@@ -28,7 +28,7 @@ def test_every_alternative_changes_only_what_it_names(rider):
         r = M.alternative_rider(name, base)
         changed = {f for f in ("hip_x", "hip_y", "pelvis_tilt_deg", "spindle_x", "tendon_strain",
                                "vmax", "passive", "conditional_blend_deg", "fiber_damping",
-                               "tau_act", "tau_deact", "fv_curve")
+                               "tau_act", "tau_deact", "fv_curve", "wrap_slack")
                    if getattr(r, f) != getattr(base, f)}
         if r.wraps != base.wraps:
             changed.add("wraps")
@@ -47,6 +47,26 @@ def test_every_alternative_changes_only_what_it_names(rider):
     assert (t.tau_act, t.tau_deact) == (0.005, 0.01)
     with pytest.raises(ValueError, match="unknown alternative"):
         M.alternative_rider("no-such", base)
+
+
+def test_wrap_slack_scaled_keeps_the_file_proportion_at_the_standing_pose(rider):
+    """Rider(wrap_slack="scaled"): each actuator's fiber and tendon slack lengths scaled by
+    its wrapped / unwrapped path length at q = 0, so that (lopt + lts) / L(0) is the file's."""
+    s = rider.with_(wrap_slack="scaled")
+    q0 = np.zeros(3)
+    lw, ls = rider.mt_lengths(q0), rider.with_(wraps={}).mt_lengths(q0)
+    np.testing.assert_array_equal(s.mt_lengths(q0), lw)  # the paths are the wrapped ones
+    changed = []
+    for a, b, w, st in zip(rider.actuator_parameters(), s.actuator_parameters(), lw, ls):
+        assert (b["lopt"] + b["lts"]) / w == pytest.approx((a["lopt"] + a["lts"]) / st,
+                                                           rel=1e-14)
+        assert b["lopt"] / b["lts"] == pytest.approx(a["lopt"] / a["lts"], rel=1e-14)
+        if b["lopt"] != a["lopt"]:
+            changed.append(a["name"])
+    assert changed == ["ILIACUS", "PSOAS"]  # the gluteal wraps are not engaged at q = 0
+    # without wraps there is nothing to scale
+    assert rider.with_(wraps={}, wrap_slack="scaled").actuator_parameters() == \
+        rider.with_(wraps={}).actuator_parameters()
 
 
 @pytest.fixture(scope="module")

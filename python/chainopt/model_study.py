@@ -103,6 +103,11 @@ ALTERNATIVES = {
     "wraps-off": Alternative("hip wraps", "off", {"wraps": {}},
                              "gait2392's own straight paths (notes/model-data.md: they pass "
                              "through the pelvis at high hip flexion)"),
+    "wrap-slack": Alternative("wrapped muscles' slack lengths", "scaled to the wrap",
+                              {"wrap_slack": "scaled"},
+                              "fiber and tendon slack lengths scaled with the path length at "
+                              "the standing pose, as OpenSim's scale tool does (Rider."
+                              "wrap_slack); the default keeps gait2392's values"),
     "tendon5": Alternative("tendon strain at F0", "5 %", {"tendon_strain": 0.05},
                            "OpenSim's De Groote-Fregly tendon, strain 0.049 at F0 (notes/literature sec. "
                            "3.3); the default is Zajac 1989's 3.3 % (sec. 3.1)"),

@@ -87,6 +87,12 @@ PASSIVE_MODELS = {"none": 0, "anderson": 1, "riener_edrich": 2, "davy_audu": 3}
 #: (Schutte 1993: eccentric asymptote 1.4), ``"thelen"`` Thelen 2003 (gait2392's own muscle
 #: class: Af 0.25, Flen 1.8, vmax scaled by 0.25 + 0.75 a); notes/literature secs. 3.1-3.3
 FV_CURVES = {"degroote": 0, "hill": 1, "schutte": 2, "thelen": 3}
+#: slack lengths of the wrapped muscles: ``"file"`` the model file's optimal fiber and tendon
+#: slack lengths (default); ``"scaled"`` both scaled by the ratio of the actuator's wrapped to
+#: its unwrapped (file) path length at the standing pose (all coordinates 0), as OpenSim's
+#: scale tool keeps them in proportion to the path length (at that pose the wrapped iliacus is
+#: 1.98 mm and psoas 0.69 mm shorter, the gluteal wraps not yet engaged)
+WRAP_SLACK = ("file", "scaled")
 
 _BODY = {"pelvis": 0, "femur": 1, "tibia": 2, "calcn": 3}
 _KIND = {"fixed": 0, "conditional": 1, "moving": 2}
@@ -234,6 +240,7 @@ class Rider:
     ``FV_CURVES``.  Passive joint moments: ``passive`` one of
     ``PASSIVE_MODELS``; ``joint_damping`` [N m s / rad].  ``conditional_blend_deg``: half-width
     of the smoothed switch of gait2392's conditional path points (0 = the exact switch).
+    ``wrap_slack``: the wrapped muscles' slack lengths, one of ``WRAP_SLACK``.
     Initial state: the foot at ``pedal_angle0_deg`` in the world (default 20 deg toe down)
     turning at ``pedal_rate0`` [rad/s].  ``pedal_angle0_deg`` is a direction: any value in
     [-360, 360] is accepted and stored as its equivalent in (-180, 180] (340 becomes -20,
@@ -273,6 +280,7 @@ class Rider:
     passive: str = "anderson"
     joint_damping: float = 0.1
     conditional_blend_deg: float = 3.0
+    wrap_slack: str = "file"
     pedal_angle0_deg: float = -20.0
     pedal_rate0: float = 0.0
     muscles_on: bool = True
@@ -333,6 +341,7 @@ class Rider:
         V.real("gravity", self.gravity, lo=0.0, hi=100.0)
         V.choice("passive", self.passive, tuple(PASSIVE_MODELS))
         V.choice("fv_curve", self.fv_curve, tuple(FV_CURVES))
+        V.choice("wrap_slack", self.wrap_slack, WRAP_SLACK)
         if not isinstance(self.model, dict) or "muscles" not in self.model:
             raise TypeError("model must be a dict from chainopt.osim.read_osim")
         _check_model(self.model)
@@ -398,6 +407,13 @@ class Rider:
                             f0=float(f0.sum()), lopt=avg("optimal_fiber_length"),
                             lts=avg("tendon_slack_length"),
                             alpha0=avg("pennation_angle_at_optimal")))
+        if self.wrap_slack == "scaled" and self.wraps:
+            q0 = np.zeros(3)
+            wrapped = self.with_(wrap_slack="file").mt_lengths(q0)
+            straight = self.with_(wrap_slack="file", wraps={}).mt_lengths(q0)
+            for a, lw, ls in zip(out, wrapped, straight):
+                a["lopt"] *= lw / ls
+                a["lts"] *= lw / ls
         return out
 
     def spec(self) -> dict:
