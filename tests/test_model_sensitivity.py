@@ -127,12 +127,22 @@ def test_study_resumes_from_saved_runs_of_the_same_settings(ms, rider, monkeypat
     assert len(calls) == 1
 
 
+def test_paper_anneal_on_a_tiny_budget(rider):
+    a = study.paper_anneal(rider, 90.0, max_evals=12, threads=1)
+    assert a["nfev"] <= 12 and math.isfinite(a["mean_crank_power_W"])
+    assert a["ring"]["ratio"] >= 1.0 and len(a["x"]) == 45
+    assert M.GOFFE_SA == {"ns": 20, "nt": 5, "rt": 0.85}
+
+
 def test_report_and_figures(ms, tmp_path):
     out, _ = ms
-    report.write_model_sensitivity(out, str(tmp_path))
+    fake = {"cadence_rpm": 90.0, "nfev": 10000, "mean_crank_power_W": 900.0,
+            "ring": {"ratio": 1.3, "orientation_deg": 90.0}}
+    report.write_model_sensitivity(out, str(tmp_path), anneals=[fake])
     text = (tmp_path / "README.md").read_text()
     assert "| tendon5 | tendon strain at F0: 5 % |" in text
     assert "Default rider at 90 rpm" in text and "reaches the paper's ring" in text
+    assert "| 90 | 10000 | 900.0 | 1.300 | 90.0 | - |" in text  # no free ring in this study
     for f in ("tornado_90rpm.png", "pedal_angles.png"):
         assert (tmp_path / f).stat().st_size > 10_000
     back = json.loads((tmp_path / "model_sensitivity.json").read_text())

@@ -146,7 +146,31 @@ def pedal_angle_curves(ms: dict, cadence_rpm: float, rider=None) -> list:
     return out
 
 
-def write_model_sensitivity(ms: dict, out: str, *, rider=None) -> None:
+def _anneal_lines(anneals, ms) -> list:
+    """The section on the paper's optimizer: where annealing of each budget stopped, against
+    the converged free ring of the default rider at the same cadence."""
+    lines = ["## The paper's optimizer", "",
+             "Simulated annealing as the paper describes it (Goffe et al. 1994: NS 20, NT 5, RT "
+             "0.85, one chain, 4500 evaluations a temperature for 45 variables) of the "
+             "excitation and the free ring, from the circle with the default EMG-timed "
+             "excitation (`chainopt.study.paper_anneal`), against the converged free ring of "
+             "the default rider.", "",
+             "| rpm | evaluations | W | ratio | major axis deg | converged free ring W, ratio |",
+             "| --- | --- | --- | --- | --- | --- |"]
+    conv = {float(r["cadence_rpm"]): r for r in ms["runs"]
+            if r["alternative"] == "default" and r["ring"] == "free"}
+    for a in anneals:
+        c = conv.get(float(a["cadence_rpm"]))
+        o = a["ring"].get("orientation_deg")
+        lines.append(f"| {float(a['cadence_rpm']):g} | {a['nfev']} | "
+                     f"{a['mean_crank_power_W']:.1f} | {a['ring']['ratio']:.3f} | "
+                     f"{_fmt(o, '.1f')} | " +
+                     ("-" if c is None else f"{c['mean_crank_power_W']:.1f}, {c['ratio']:.3f}")
+                     + " |")
+    return lines + [""]
+
+
+def write_model_sensitivity(ms: dict, out: str, *, rider=None, anneals=()) -> None:
     """``out/model_sensitivity.json`` (the study without the optimizers' histories),
     ``tornado_<rpm>rpm.png`` (ratio, major axis and gain of the ellipse, and the free ring's
     gain), ``pedal_angles.png`` and ``README.md`` (every run with its certificate, the gains,
@@ -234,6 +258,8 @@ def write_model_sensitivity(ms: dict, out: str, *, rider=None) -> None:
                 f" | {_fmt(g['free_W'], '.1f')} ({_fmt(g['free_gain_percent'], '+.2f')} %)"
                 f" | {_fmt(g['free_ratio'], '.3f')} | {' / '.join(cert)} |")
         lines.append("")
+    if anneals:
+        lines += _anneal_lines(anneals, ms)
     lines += ["## Every run's certificate", "",
               "| alternative | rpm | ring | W | certificate |", "| --- | --- | --- | --- | --- |"]
     for r in ms["runs"]:

@@ -308,7 +308,8 @@ def paper_anneal(rider: Rider | None = None, cadence_rpm: float = 90.0, *,
                  max_evals: int = 10_000, seed: int = 0, checkpoint: str | None = None,
                  resume: bool = False, threads: int | None = None, progress=None) -> dict:
     """The paper's optimizer as the paper describes it: simulated annealing (method ``"sa"``,
-    :data:`GOFFE_SA`) of the excitation and the free ring from the circle with the default
+    one chain, :data:`GOFFE_SA`: NS x NT x 45 = 4500 evaluations a temperature) of the
+    excitation and the free ring from the circle with the default
     (EMG-timed) excitation, ``max_evals`` evaluations.  Returns its end point (power, ring) and
     the best point's history: where an annealing of the paper's length stops."""
     from .study import ring_dict
@@ -316,7 +317,7 @@ def paper_anneal(rider: Rider | None = None, cadence_rpm: float = 90.0, *,
     rider = Rider.default() if rider is None else rider
     space = DesignSpace("free")
     r = optimize(rider, cadence_rpm, ring="free", method="sa", seed=seed, max_evals=max_evals,
-                 x0=space.circle_start(), sa_options=dict(GOFFE_SA), threads=threads,
+                 x0=space.circle_start(), sa_options=dict(GOFFE_SA), chains=1, threads=threads,
                  progress=progress, checkpoint=checkpoint, resume=resume)
     return {"cadence_rpm": cadence_rpm, "max_evals": max_evals, "seed": seed,
             "mean_crank_power_W": r.mean_crank_power, "ring": ring_dict(r.ring),
