@@ -1,5 +1,5 @@
-"""The force-velocity curves a rider may use (Rider.fv_curve; csrc/core/co_muscle.c
-co_muscle_fv_curve): every curve set gives the tendon force F0 cos(alpha0) at the optimal fiber
+"""The force-velocity curves (Rider.fv_curve; csrc/core/co_muscle.c co_muscle_fv_curve) and
+activation forms (Rider.activation) a rider may use: every curve set gives the tendon force F0 cos(alpha0) at the optimal fiber
 length, full activation and zero velocity; the curves through the Python kernel; a simulation's
 energy balance and the adjoint gradient against central differences with each.  The curves'
 published forms are checked in tests/c/test_force_velocity.c."""
@@ -17,9 +17,10 @@ from test_adjoint import adjoint_gradient
 from test_sensitivity import SPACE, agreement, design, fd_gradient
 
 #: e_i bound against central differences (the measure of tests/test_sensitivity.py, rtol
-#: 1e-10) with Thelen's curve on the oval: 10 x the measured 2.2e-5 (VAS A); measured with the
-#: other curves on the circle and the oval: at most 8.1e-5 (schutte, oval, SOL mu)
-FD_TOL = 2.2e-4
+#: 1e-10): 10 x the largest measured on the oval, where the tests run -- Thelen's curve 2.2e-5
+#: (VAS A), De Groote's activation 1.5e-5, Schutte's 2.8e-5; with the other curves at most
+#: 8.1e-5 (schutte curve, oval, SOL mu), not run here
+FD_TOL = 2.8e-4
 
 
 @pytest.mark.parametrize("curve", sorted(FV_CURVES))
@@ -82,4 +83,32 @@ def test_thelen_gradient_matches_central_differences():
     d = fd_gradient(rider, x, (12, 21, 40), rtol=1e-10)
     e = agreement(g, d)
     worst = max(e, key=e.get)
+    assert e[worst] <= FD_TOL, (SPACE.names[worst], e)
+
+
+@pytest.mark.parametrize("form", ["schutte", "degroote"])
+def test_activation_forms_simulate_and_differ(form):
+    """Rider.activation: the alternative forms of activation dynamics give a different power
+    and close the energy balance as the default does (residuals 1.2e-5 to 4.7e-5 measured on
+    this design with the default form and the curves above)."""
+    sp = chainopt.DesignSpace("circular")
+    exc, ring = sp.decode(sp.effort_start())
+    s = chainopt.simulate(chainopt.Rider.default(activation=form), ring, exc, 90.0, record=False)
+    d = chainopt.simulate(chainopt.Rider.default(), ring, exc, 90.0, record=False)
+    assert s.energy_residual < 5e-4 and s.mean_crank_power != d.mean_crank_power
+    with pytest.raises(ValueError, match="activation"):
+        chainopt.Rider.default(activation="hill")
+
+
+def test_activation_form_gradient_matches_central_differences():
+    """De Groote's activation form (its d(da/dt)/da and d/du in the adjoint): measured e_i
+    1.5e-5 on the oval (VAS A); with Schutte's form at most 2.8e-5, on the circle at most
+    3.4e-5.  FD_TOL is 10 x the largest of these and the curves' measures above."""
+    rider = chainopt.Rider.default(activation="degroote")
+    x = design("oval")
+    g = adjoint_gradient(rider.core, x, 1e-10)
+    d = fd_gradient(rider, x, (12, 21, 40), rtol=1e-10)
+    e = agreement(g, d)
+    worst = max(e, key=e.get)
+    print(f"\nactivation degroote: worst e = {e[worst]:.1e} ({SPACE.names[worst]})")
     assert e[worst] <= FD_TOL, (SPACE.names[worst], e)

@@ -137,7 +137,7 @@ int co_arrow_jac(sunrealtype t, N_Vector y, N_Vector fy, SUNMatrix J, void *ud, 
   const co_legout *o = &c->out;
   for (int i = 0; i < na; i++) {
     double dda;
-    co_activation_rate(o->u[i], yv[2 + i], m->tau_act, m->tau_deact, &dda);
+    co_activation_rate(m->activation_form, o->u[i], yv[2 + i], m->tau_act, m->tau_deact, &dda);
     M->aa[i] = dda;
     if (m->muscles_on) {
       M->la[i] = o->dlmd_da[i];

@@ -40,7 +40,7 @@ static int leg_muscles(const co_model *m, const co_legin *in, const double *y, c
     double dL[3];
     const double lmt = co_actuator_length_pose(m, i, P, dL);
     const double vmt = dL[0] * k->qd[0] + dL[1] * k->qd[1] + dL[2] * k->qd[2];
-    const double adot = co_activation_rate(u, a, m->tau_act, m->tau_deact, NULL);
+    const double adot = co_activation_rate(m->activation_form, u, a, m->tau_act, m->tau_deact, NULL);
     double ft = 0.0, pmt = 0.0;
     mus ms = {0};
     if (m->muscles_on) {

@@ -217,21 +217,56 @@ double co_tendon_force(double l, double strain0, double *dft) {
   return c1 * (e - 1.0);
 }
 
-/* Activation dynamics (Raasch et al. 1997, as coded in Dynamics Pipeline derivs.c):
- *   da/dt = (u - a) (u / tau_act + (1 - u) / tau_deact),  u and a clipped to [0, 1]. */
-double co_activation_rate(double u, double a, double tau_act, double tau_deact, double *dda) {
+/* Activation dynamics, u and a clipped to [0, 1] (notes/literature sec. 2.1):
+ *   CO_ACT_RAASCH (Raasch et al. 1997, as coded in Dynamics Pipeline derivs.c, models 1-3):
+ *     da/dt = (u - a) k(u),  k = u / tau_act + (1 - u) / tau_deact;
+ *   CO_ACT_SCHUTTE (derivs.c models 4-5): the same while u >= a, (u - a) / tau_deact below;
+ *   CO_ACT_DEGROOTE (De Groote et al. 2016; sympy FirstOrderActivationDeGroote2016):
+ *     da/dt = [(f + 1/2) / (tau_act g) + g (1/2 - f) / tau_deact] (u - a),
+ *     f = tanh(b (u - a)) / 2, g = 1/2 + 3a/2, b = CO_ACT_DEGROOTE_B.
+ * The derivatives are derived from these; where a clip is active the clipped variable's is 0. */
+static double degroote_k(double uc, double ac, double ta, double td, double *dk_du,
+                         double *dk_da) {
+  const double th = tanh(CO_ACT_DEGROOTE_B * (uc - ac)), f = 0.5 * th;
+  const double df = 0.5 * CO_ACT_DEGROOTE_B * (1.0 - th * th); /* d f / d u = -d f / d a */
+  const double g = 0.5 + 1.5 * ac;
+  const double k = (f + 0.5) / (ta * g) + g * (0.5 - f) / td;
+  const double kf = 1.0 / (ta * g) - g / td; /* d k / d f */
+  if (dk_du) *dk_du = kf * df;
+  if (dk_da) *dk_da = -kf * df - 1.5 * (f + 0.5) / (ta * g * g) + 1.5 * (0.5 - f) / td;
+  return k;
+}
+
+double co_activation_rate(int form, double u, double a, double tau_act, double tau_deact,
+                          double *dda) {
   const double uc = co_clip(u, 0.0, 1.0), ac = co_clip(a, 0.0, 1.0);
-  const double k = uc / tau_act + (1.0 - uc) / tau_deact;
-  if (dda) *dda = (a >= 0.0 && a <= 1.0) ? -k : 0.0;
+  const int ain = a >= 0.0 && a <= 1.0;
+  if (form == CO_ACT_DEGROOTE) {
+    double dk_da;
+    const double k = degroote_k(uc, ac, tau_act, tau_deact, NULL, &dk_da);
+    if (dda) *dda = ain ? -k + (uc - ac) * dk_da : 0.0;
+    return (uc - ac) * k;
+  }
+  const double k = (form == CO_ACT_SCHUTTE && uc < ac)
+                       ? 1.0 / tau_deact
+                       : uc / tau_act + (1.0 - uc) / tau_deact;
+  if (dda) *dda = ain ? -k : 0.0;
   return (uc - ac) * k;
 }
 
-/* d(da/dt)/du of co_activation_rate (derived from Raasch et al. 1997 as above): for 0 <= u <= 1,
+/* d(da/dt)/du of co_activation_rate: for 0 <= u <= 1, Raasch's
  *   d/du [(u - a) k(u)] = k + (u - a) (1/tau_act - 1/tau_deact),  k = u/tau_act + (1-u)/tau_deact;
- * 0 where the clip of u is active (u < 0 or u > 1). */
-double co_activation_rate_du(double u, double a, double tau_act, double tau_deact) {
+ * Schutte's 1/tau_deact below u = a; De Groote's k + (u - a) dk/du; 0 where the clip of u is
+ * active (u < 0 or u > 1). */
+double co_activation_rate_du(int form, double u, double a, double tau_act, double tau_deact) {
   if (u < 0.0 || u > 1.0) return 0.0;
   const double ac = co_clip(a, 0.0, 1.0);
+  if (form == CO_ACT_DEGROOTE) {
+    double dk_du;
+    const double k = degroote_k(u, ac, tau_act, tau_deact, &dk_du, NULL);
+    return k + (u - ac) * dk_du;
+  }
+  if (form == CO_ACT_SCHUTTE && u < ac) return 1.0 / tau_deact;
   return u / tau_act + (1.0 - u) / tau_deact + (u - ac) * (1.0 / tau_act - 1.0 / tau_deact);
 }
 

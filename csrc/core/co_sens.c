@@ -108,9 +108,9 @@ int co_sens_entries(const leg_ctx *c, leg_sens *s, double t, const co_legin *in,
   const co_legout *o = &s->out;
   for (int i = 0; i < na; i++) {
     double dda;
-    co_activation_rate(o->u[i], yv[2 + i], m->tau_act, m->tau_deact, &dda);
+    co_activation_rate(m->activation_form, o->u[i], yv[2 + i], m->tau_act, m->tau_deact, &dda);
     s->aa[i] = dda;
-    s->dadu[i] = co_activation_rate_du(o->u[i], yv[2 + i], m->tau_act, m->tau_deact);
+    s->dadu[i] = co_activation_rate_du(m->activation_form, o->u[i], yv[2 + i], m->tau_act, m->tau_deact);
     if (m->muscles_on) {
       const double *arm = o->arm[i];
       s->la[i] = o->dlmd_da[i];

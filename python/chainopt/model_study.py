@@ -136,6 +136,15 @@ ALTERNATIVES = {
     "damping0.1": Alternative("fiber damping", "0.1", {"fiber_damping": 0.1},
                               "the damping of SIMM's 2-state (Schutte) muscle model, beta = 0.1 "
                               "(notes/literature sec. 3.1)"),
+    "act-schutte": Alternative("activation dynamics", "Schutte (slow deactivation)",
+                               {"activation": "schutte"},
+                               "Dynamics Pipeline derivs.c muscle models 4-5: deactivation at "
+                               "(u - a)/tau_deact (notes/literature sec. 2.1)"),
+    "act-degroote": Alternative("activation dynamics", "De Groote 2016 (x(0.5+1.5a))",
+                                {"activation": "degroote"},
+                                "De Groote et al. 2016, tanh blend b = 10, time constants "
+                                "scaled by 0.5 + 1.5 a, with the paper's 10 / 20 ms "
+                                "(notes/literature sec. 2.1)"),
     "tau0.5": Alternative("activation time constants", "x0.5", _tau(0.5),
                           "Rankin & Neptune 2008 sec. 2.4 (their sensitivity)"),
     "tau1.5": Alternative("activation time constants", "x1.5", _tau(1.5),

@@ -87,6 +87,11 @@ PASSIVE_MODELS = {"none": 0, "anderson": 1, "riener_edrich": 2, "davy_audu": 3}
 #: (Schutte 1993: eccentric asymptote 1.4), ``"thelen"`` Thelen 2003 (gait2392's own muscle
 #: class: Af 0.25, Flen 1.8, vmax scaled by 0.25 + 0.75 a); notes/literature secs. 3.1-3.3
 FV_CURVES = {"degroote": 0, "hill": 1, "schutte": 2, "thelen": 3}
+#: activation dynamics (the C core's enum co_activation_form; notes/literature sec. 2.1):
+#: ``"raasch"`` Raasch et al. 1997 as Dynamics Pipeline's derivs.c codes it for its muscle
+#: models 1-3 (default), ``"schutte"`` its models 4-5 (deactivation (u - a)/tau_deact),
+#: ``"degroote"`` De Groote et al. 2016 (tanh blend, time constants scaled by 0.5 + 1.5 a)
+ACTIVATION_FORMS = {"raasch": 0, "schutte": 1, "degroote": 2}
 #: slack lengths of the wrapped muscles: ``"file"`` the model file's optimal fiber and tendon
 #: slack lengths (default); ``"scaled"`` both scaled by the ratio of the actuator's wrapped to
 #: its unwrapped (file) path length at the standing pose (all coordinates 0), as OpenSim's
@@ -233,7 +238,8 @@ class Rider:
     ``spindle_y`` pedal spindle in the calcaneus frame [m] (default under the first metatarsal
     head: gait2392's MTP joint location, 3.5 cm below it for sole, cleat and pedal).
 
-    Muscle model: ``tau_act``, ``tau_deact`` [s] (paper: 10 and 20 ms); ``tendon_strain`` at F0
+    Muscle model: ``tau_act``, ``tau_deact`` [s] (paper: 10 and 20 ms); ``activation`` the
+    activation dynamics, one of ``ACTIVATION_FORMS``; ``tendon_strain`` at F0
     (0.033, gait2392 FmaxTendonStrain = Zajac's generic tendon); ``fiber_damping`` (normalized,
     makes the fiber velocity well defined at zero activation); ``vmax`` [optimal fiber lengths /
     s] (10, Zajac 1989 and the paper's Fig. 7); ``fv_curve`` the force-velocity curve, one of
@@ -273,6 +279,7 @@ class Rider:
     spindle_y: float = -0.035
     tau_act: float = 0.010
     tau_deact: float = 0.020
+    activation: str = "raasch"
     tendon_strain: float = 0.033
     fiber_damping: float = 0.01
     vmax: float = 10.0
@@ -342,6 +349,7 @@ class Rider:
         V.choice("passive", self.passive, tuple(PASSIVE_MODELS))
         V.choice("fv_curve", self.fv_curve, tuple(FV_CURVES))
         V.choice("wrap_slack", self.wrap_slack, WRAP_SLACK)
+        V.choice("activation", self.activation, tuple(ACTIVATION_FORMS))
         if not isinstance(self.model, dict) or "muscles" not in self.model:
             raise TypeError("model must be a dict from chainopt.osim.read_osim")
         _check_model(self.model)
@@ -500,6 +508,7 @@ class Rider:
             tau_deact=self.tau_deact, tendon_strain=self.tendon_strain,
             fiber_damping=self.fiber_damping, vmax=self.vmax,
             fv_curve=FV_CURVES[self.fv_curve],
+            activation_form=ACTIVATION_FORMS[self.activation],
             pennation_max=math.acos(0.1), lm_min=0.2,
             cond_width=math.radians(self.conditional_blend_deg),
             passive_model=PASSIVE_MODELS[self.passive], joint_damping=self.joint_damping,

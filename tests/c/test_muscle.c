@@ -58,10 +58,10 @@ static void test_curves(void) {
 static void test_activation_and_excitation(void) {
   double dda;
   /* Raasch: (u - a)(u/ta + (1-u)/td) */
-  CHECK_CLOSE(co_activation_rate(1.0, 0.0, 0.01, 0.02, &dda), 100.0, 1e-12);
+  CHECK_CLOSE(co_activation_rate(CO_ACT_RAASCH, 1.0, 0.0, 0.01, 0.02, &dda), 100.0, 1e-12);
   CHECK_CLOSE(dda, -100.0, 1e-12);
-  CHECK_CLOSE(co_activation_rate(0.0, 1.0, 0.01, 0.02, NULL), -50.0, 1e-12);
-  CHECK_CLOSE(co_activation_rate(0.5, 0.5, 0.01, 0.02, NULL), 0.0, 0.0);
+  CHECK_CLOSE(co_activation_rate(CO_ACT_RAASCH, 0.0, 1.0, 0.01, 0.02, NULL), -50.0, 1e-12);
+  CHECK_CLOSE(co_activation_rate(CO_ACT_RAASCH, 0.5, 0.5, 0.01, 0.02, NULL), 0.0, 0.0);
   /* eq. (1): A at the centre, A e^-0.5 at one sigma, periodic, continuous at the wrap */
   const double p[4] = {0.8, 0.25, 0.1, 2.0};
   CHECK_CLOSE(co_excitation(p, 0.25), 0.8, 1e-15);

@@ -44,17 +44,37 @@ static void test_activation_rate_du(void) {
   const double ta = 0.01, td = 0.02;
   const double us[] = {0.0, 0.1, 0.5, 0.93, 1.0};
   const double as[] = {0.0, 0.05, 0.4, 0.99};
-  for (size_t i = 0; i < sizeof us / sizeof us[0]; i++)
-    for (size_t j = 0; j < sizeof as / sizeof as[0]; j++) {
-      const double u = us[i], a = as[j], h = 1e-7;
-      /* one-sided at the ends of [0, 1], where the clip of u begins */
-      const double up = u + h > 1.0 ? u : u + h, um = u - h < 0.0 ? u : u - h;
-      const double fd = (co_activation_rate(up, a, ta, td, NULL) -
-                         co_activation_rate(um, a, ta, td, NULL)) / (up - um);
-      CHECK_CLOSE(co_activation_rate_du(u, a, ta, td), fd, 1e-5 * (1.0 + fabs(fd)));
-    }
-  CHECK_CLOSE(co_activation_rate_du(1.2, 0.3, ta, td), 0.0, 0.0);
-  CHECK_CLOSE(co_activation_rate_du(-0.1, 0.3, ta, td), 0.0, 0.0);
+  for (int form = CO_ACT_RAASCH; form <= CO_ACT_DEGROOTE; form++) {
+    for (size_t i = 0; i < sizeof us / sizeof us[0]; i++)
+      for (size_t j = 0; j < sizeof as / sizeof as[0]; j++) {
+        const double u = us[i], a = as[j], h = 1e-7;
+        /* one-sided at the ends of [0, 1], where the clip of u begins */
+        const double up = u + h > 1.0 ? u : u + h, um = u - h < 0.0 ? u : u - h;
+        const double fd = (co_activation_rate(form, up, a, ta, td, NULL) -
+                           co_activation_rate(form, um, a, ta, td, NULL)) / (up - um);
+        CHECK_CLOSE(co_activation_rate_du(form, u, a, ta, td), fd, 1e-5 * (1.0 + fabs(fd)));
+        /* d/da, inside (0, 1) */
+        if (a > h && a < 1.0 - h) {
+          double dda;
+          co_activation_rate(form, u, a, ta, td, &dda);
+          const double fa = (co_activation_rate(form, u, a + h, ta, td, NULL) -
+                             co_activation_rate(form, u, a - h, ta, td, NULL)) / (2 * h);
+          CHECK_CLOSE(dda, fa, 1e-5 * (1.0 + fabs(fa)));
+        }
+      }
+    CHECK_CLOSE(co_activation_rate_du(form, 1.2, 0.3, ta, td), 0.0, 0.0);
+    CHECK_CLOSE(co_activation_rate_du(form, -0.1, 0.3, ta, td), 0.0, 0.0);
+    /* at rest at u = a, whatever the form */
+    CHECK_CLOSE(co_activation_rate(form, 0.37, 0.37, ta, td, NULL), 0.0, 0.0);
+  }
+  /* the forms' published values: Schutte's deactivation (u - a)/td; De Groote's at full
+   * excitation from rest, f ~ 1/2: (1/(ta g)) (u - a) with g = 1/2 (sympy's form) */
+  CHECK_CLOSE(co_activation_rate(CO_ACT_SCHUTTE, 0.2, 0.6, ta, td, NULL), -0.4 / td, 1e-12);
+  CHECK_CLOSE(co_activation_rate(CO_ACT_SCHUTTE, 0.8, 0.2, ta, td, NULL),
+              0.6 * (0.8 / ta + 0.2 / td), 1e-12);
+  const double f = 0.5 * tanh(10.0 * 1.0), g = 0.5;
+  CHECK_CLOSE(co_activation_rate(CO_ACT_DEGROOTE, 1.0, 0.0, ta, td, NULL),
+              ((f + 0.5) / (ta * g) + g * (0.5 - f) / td) * 1.0, 1e-12);
 }
 
 int main(void) {

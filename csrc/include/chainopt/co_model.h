@@ -50,6 +50,12 @@ enum co_fv_curve {
   CO_FV_SCHUTTE = 2,  /* SIMM's 2-state model (Schutte 1993): kv 0.15, eccentric to 1.4 */
   CO_FV_THELEN = 3    /* Thelen (2003): Af 0.25, Flen 1.8 (gait2392), vmax x (0.25 + 0.75 a) */
 };
+/* activation dynamics (co_activation_rate; notes/literature sec. 2.1) */
+enum co_activation_form {
+  CO_ACT_RAASCH = 0,   /* Raasch et al. 1997, Dynamics Pipeline derivs.c models 1-3 (default) */
+  CO_ACT_SCHUTTE = 1,  /* derivs.c models 4-5: Raasch rising, (u - a)/tau_deact falling */
+  CO_ACT_DEGROOTE = 2  /* De Groote et al. 2016: tanh blend, time constants x (0.5 + 1.5 a) */
+};
 enum co_linsolver { CO_LS_ARROW = 0, CO_LS_DENSE = 1 };
 
 /* Forsythe-Malcolm-Moler cubic interpolating spline as OpenSim's SimmSpline: value
@@ -119,6 +125,7 @@ typedef struct co_model {
   int nact;
   co_actuator act[CO_MAX_ACT];
   double tau_act, tau_deact; /* activation / deactivation time constants [s] */
+  int activation_form;       /* enum co_activation_form */
   double tendon_strain;      /* tendon strain at F0 [-] */
   double fiber_damping;      /* normalized fiber damping beta (force / F0 per unit v/vmax) */
   double vmax;               /* maximum contraction velocity [optimal fiber lengths / s] */
@@ -161,6 +168,8 @@ typedef struct co_model {
   X(gravity, REAL, 1, "m/s^2", -HUGE_VAL, HUGE_VAL, OO, "gravity along -y of the world")      \
   X(tau_act, REAL, 1, "s", 0.0, HUGE_VAL, OO, "activation time constant")                     \
   X(tau_deact, REAL, 1, "s", 0.0, HUGE_VAL, OO, "deactivation time constant")                 \
+  X(activation_form, INT, 1, "", CO_ACT_RAASCH, CO_ACT_DEGROOTE, CC,                         \
+    "activation dynamics (enum co_activation_form)")                                           \
   X(tendon_strain, REAL, 1, "", 0.0, HUGE_VAL, OO, "tendon strain at F0")                    \
   X(fiber_damping, REAL, 1, "", 0.0, HUGE_VAL, OO, "normalized fiber damping")               \
   X(vmax, REAL, 1, "lopt/s", 0.0, HUGE_VAL, OO, "maximum contraction velocity")               \
@@ -222,9 +231,14 @@ double co_muscle_fv_inverse(double f);
 /* half-width of the tendon's smoothed toe region, as a fraction of the strain at F0 */
 #define CO_TENDON_TOE 0.2
 double co_tendon_force(double lt_norm, double strain0, double *dft); /* f_T(l_T / l_TS) */
-double co_activation_rate(double u, double a, double tau_act, double tau_deact, double *dda);
+/* da/dt of activation dynamics `form` (enum co_activation_form), u and a clipped to [0, 1];
+ * *dda = d(da/dt)/da */
+double co_activation_rate(int form, double u, double a, double tau_act, double tau_deact,
+                          double *dda);
 /* d(da/dt)/du of co_activation_rate [1/s] */
-double co_activation_rate_du(double u, double a, double tau_act, double tau_deact);
+double co_activation_rate_du(int form, double u, double a, double tau_act, double tau_deact);
+/* the tanh sharpness b of CO_ACT_DEGROOTE (De Groote et al. 2016) */
+#define CO_ACT_DEGROOTE_B 10.0
 /* eq. (1): A exp(-0.5 |d/sigma|^n), d = phase - mu wrapped into [-0.5, 0.5) */
 double co_excitation(const double p[4], double phase);
 /* eq. (1) and its partial derivatives du[4] with respect to (A, mu, sigma, n) */
