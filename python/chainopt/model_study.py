@@ -254,6 +254,7 @@ def model_sensitivity(rider: Rider | None = None, alternatives=None, cadences=(9
     for g in rings:
         V.choice("ring", g, RINGS)
     max_evals = V.integer("max_evals", max_evals, lo=1)
+
     def task(n, c, g, x0=None):
         return {"alternative": n, "cadence_rpm": c, "ring": g, "rider": rider, "seed": seed,
                 "max_evals": max_evals, "cv_options": cv_options, "threads": threads,
