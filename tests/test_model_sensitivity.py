@@ -100,6 +100,11 @@ def test_study_runs_and_gains(ms):
     for ring in ("circular", "ellipse"):
         assert runs[("tendon5", ring)]["settings"]["x0"] == runs[("default", ring)]["result"]["x"]
         assert "x0" not in runs[("default", ring)]["settings"]
+        # one start cannot be certified (3 must agree): run again from the effort start
+        retry = runs[("tendon5", ring)]["retry"]
+        assert retry["kept"] in ("warm start", "effort start")
+        assert math.isfinite(retry["warm_start_W"]) and math.isfinite(retry["effort_start_W"])
+        assert runs[("default", ring)]["retry"] is None
     # a different rider: a different optimum
     assert runs[("tendon5", "circular")]["mean_crank_power_W"] != \
         runs[("default", "circular")]["mean_crank_power_W"]

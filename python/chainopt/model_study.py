@@ -174,6 +174,15 @@ def _run_file(ckdir, name, cad, ring):
     return os.path.join(ckdir, f"{name}-{cad:g}rpm-{ring}")
 
 
+def _certified_result(r) -> bool:
+    """An optimization's certificate holds: converged, and at least CONVERGE["agree"] starts
+    within AGREE_TOL of the best."""
+    from .optimize import CONVERGE
+
+    c = r.certificate
+    return bool(c.converged) and (c.starts_agreeing or 0) >= CONVERGE["agree"]
+
+
 def _sensitivity_task(task: dict) -> dict:
     """One re-optimization of the study (a top-level function, for process pools)."""
     from .study import _opt_to_json
@@ -192,11 +201,28 @@ def _sensitivity_task(task: dict) -> dict:
             saved = json.load(fh)
         if saved.get("settings") == json.loads(json.dumps(settings)):
             return saved
-    r = optimize(rider, cad, ring=ring, method="converge", seed=task["seed"],
-                 x0=None if x0 is None else np.asarray(x0, float),
-                 max_evals=task["max_evals"], cv_options=task["cv_options"],
-                 threads=task["threads"], progress=False,
-                 checkpoint=None if base is None else base + ".ckpt", resume=task["resume"])
+    def run(start, tag):
+        return optimize(rider, cad, ring=ring, method="converge", seed=task["seed"],
+                        x0=None if start is None else np.asarray(start, float),
+                        max_evals=task["max_evals"], cv_options=task["cv_options"],
+                        threads=task["threads"], progress=False,
+                        checkpoint=None if base is None else base + tag + ".ckpt",
+                        resume=task["resume"])
+
+    r = run(x0, "")
+    retry = None
+    if x0 is not None and not _certified_result(r):
+        # the default rider's optimum is not this rider's basin (saddle +2 cm at 90 rpm: 1 of
+        # 12 warm starts agreed): the same optimization from the effort start, and the result
+        # that is certified (else the higher power)
+        r2 = run(None, "-effort")
+        retry = {"warm_start_W": r.mean_crank_power, "effort_start_W": r2.mean_crank_power,
+                 "warm_start_certificate": r.certificate.summary(),
+                 "effort_start_certificate": r2.certificate.summary()}
+        if _certified_result(r2) or (not _certified_result(r) and
+                                     r2.mean_crank_power > r.mean_crank_power):
+            r = r2
+        retry["kept"] = "effort start" if r is r2 else "warm start"
     from .study import start_dict
 
     out = {"alternative": name, "cadence_rpm": cad, "ring": ring, "settings": settings,
@@ -205,7 +231,8 @@ def _sensitivity_task(task: dict) -> dict:
            else r.ring.orientation_deg, "n1": r.ring.n1, "n2": r.ring.n2,
            "certificate": r.certificate.as_dict(), "certificate_text": r.certificate.summary(),
            "bound_notes": r.bound_summary(), "nfev": r.nfev, "wall_time_s": r.wall_time,
-           "starts": [start_dict(r, e) for e in r.starts], "result": _opt_to_json(r)}
+           "starts": [start_dict(r, e) for e in r.starts], "result": _opt_to_json(r),
+           "retry": retry}
     if base:
         os.makedirs(os.path.dirname(base) or ".", exist_ok=True)
         atomic_write_text(base + ".json", json.dumps(out, indent=1))
@@ -243,7 +270,9 @@ def model_sensitivity(rider: Rider | None = None, alternatives=None, cadences=(9
     cadence (the first start there, the others perturbed around it, as
     ``cv_options["spread"]``); else from :meth:`DesignSpace.effort_start` as the default
     rider.  Measured on the default rider at 90 rpm: from the effort start the circle needed
-    11 starts for 3 to agree (the others ending at 909 W, or where the leg cannot follow)."""
+    11 starts for 3 to agree (the others ending at 909 W, or where the leg cannot follow); from
+    the default's optimum most alternatives agreed within 3-5 starts.  A warm-started run that
+    is not certified is run again from the effort start (``"retry"`` in its record)."""
     from .parallel import map_study
 
     names = list(DEFAULT_ORDER if alternatives is None else alternatives)
