@@ -200,7 +200,8 @@ def cmd_demo(args) -> int:
 
     budget = args.budget
     print(f"\nQuick optimization at {cad:g} rpm (method {DEFAULT_METHOD}: "
-          f"{DEMO_CV_OPTIONS['starts']} starts, each converged by gradient steps; {budget} "
+          f"{DEMO_CV_OPTIONS['starts']} starts, up to {DEMO_CV_OPTIONS['max_starts']} until 3 "
+          f"agree, each converged by gradient steps; {budget} "
           "evaluations per optimization; `chainopt reproduce` runs the paper's full study):")
     st = optimal_ring(cadence_rpm=cad, method=DEFAULT_METHOD, max_evals=budget, seed=args.seed,
                       out=os.path.join(args.out, "optimize_90rpm"), cv_options=DEMO_CV_OPTIONS)
