@@ -12,7 +12,8 @@ No assertions; run on an idle machine.
     python bench/bench_optimize.py --certificate [--ring circular ellipse free] [--budget 3000]
 
 The time to a certificate: :func:`chainopt.optimize` with the default method ("converge":
-annealing starts, then gradient convergence) at ``--cadence`` on each ring kind, once: wall
+starts at full effort and perturbations of it, more until 3 agree, each converged by gradient
+steps) at ``--cadence`` on each ring kind, once: wall
 time, evaluations and gradients, the certificate (projected gradient, last restart's gain,
 starts within 0.1 % of the best) and every start's power.
 """

@@ -140,6 +140,16 @@ def test_paper_anneal_on_a_tiny_budget(rider):
     assert M.GOFFE_SA == {"ns": 20, "nt": 5, "rt": 0.85}
 
 
+def test_load_from_the_saved_runs(ms):
+    out, ck = ms
+    back = M.load_model_sensitivity(ck)
+    assert [(r["alternative"], r["ring"]) for r in back["runs"]] == \
+        [(r["alternative"], r["ring"]) for r in out["runs"]]
+    assert back["gains"] == out["gains"]
+    # the resume test above saved one run of 3 evaluations
+    assert back["settings"]["max_evals"] in (4, [3, 4]) and back["settings"]["cv_options"] == TINY
+
+
 def test_report_and_figures(ms, tmp_path):
     out, _ = ms
     fake = {"cadence_rpm": 90.0, "nfev": 10000, "mean_crank_power_W": 900.0,
@@ -189,3 +199,6 @@ def test_cli_model_sensitivity(tmp_path, capsys):
     assert os.path.exists(os.path.join(out, "README.md"))
     with pytest.raises(SystemExit):
         main(["model-sensitivity", "--workers", "0", "--out", out])
+    os.remove(os.path.join(out, "README.md"))
+    assert main(["model-sensitivity", "--report-only", "--out", out]) == 0
+    assert "| default |" in open(os.path.join(out, "README.md")).read()

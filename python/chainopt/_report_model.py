@@ -199,7 +199,7 @@ def write_model_sensitivity(ms: dict, out: str, *, rider=None, anneals=()) -> No
         if any(g.get("free_gain_percent") is not None for g in have) and \
                 base[0].get("free_gain_percent") is not None:
             panels.append(("free", "gain_percent"))
-        fig, axs = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 5.0))
+        fig, axs = plt.subplots(1, len(panels), figsize=(5.2 * len(panels), 5.4))
         for ax, (ring, q) in zip(np.atleast_1d(axs), panels):
             plot_tornado(ms, q, ax, ring=ring, cadence_rpm=cad, paper=_paper(cad, q))
             ax.set_title(f"{ring}: " + ax.get_title(), fontsize=9)
@@ -265,6 +265,15 @@ def write_model_sensitivity(ms: dict, out: str, *, rider=None, anneals=()) -> No
     for r in ms["runs"]:
         lines.append(f"| {r['alternative']} | {float(r['cadence_rpm']):g} | {r['ring']} | "
                      f"{r['mean_crank_power_W']:.2f} | {r['certificate_text']} |")
+    if curves:
+        lines += ["", "## Pedal angle", "",
+                  "`pedal_angles.png`: the right foot's angle in the world over the cycle for the "
+                  "default rider's optima.  The paper checks its pedal kinematics against Neptune "
+                  "& Herzog (1999) within 2 SD; those data are not among this project's sources "
+                  "(notes/literature sec. 6 lists them as not retrieved), so no published band "
+                  "is drawn.  Range of each curve: " + "; ".join(
+                      f"{lab} {np.min(p):.1f} to {np.max(p):.1f} deg" for lab, _, p in curves)
+                  + "."]
     lines += ["", "## Sources of the alternatives", ""]
     lines += [f"- `{n}` ({a['factor']}: {a['label']}): {a['source']}"
               for n, a in alts.items() if n != "default"]

@@ -608,6 +608,23 @@ def cmd_model_sensitivity(args) -> int:
         ex = cf.ProcessPoolExecutor(args.workers,
                                     mp_context=multiprocessing.get_context("spawn"))
     rider = _rider_from_args(args)
+    anneals = []
+    ck = os.path.join(args.out, "checkpoints")
+    if os.path.isdir(ck):
+        for f in sorted(os.listdir(ck)):
+            if f.startswith("paper-anneal-") and f.endswith(".json"):
+                with open(os.path.join(ck, f), encoding="utf-8") as fh:
+                    anneals.append(json.load(fh))
+        anneals.sort(key=lambda a: (a["cadence_rpm"], a["nfev"]))
+    if args.report_only:
+        from .model_study import load_model_sensitivity
+
+        if not os.path.isdir(ck):
+            raise UsageError(f"--report-only needs saved runs in {ck}")
+        write_model_sensitivity(load_model_sensitivity(ck), args.out, rider=rider,
+                                anneals=anneals)
+        print(f"report: {args.out}/README.md (from the runs saved in {ck})")
+        return 0
     try:
         ms = model_sensitivity(rider, alternatives=args.alternatives or list(DEFAULT_ORDER),
                                cadences=args.cadences, rings=args.rings,
@@ -618,7 +635,7 @@ def cmd_model_sensitivity(args) -> int:
     finally:
         if ex != "serial":
             ex.shutdown(wait=True, cancel_futures=True)
-    write_model_sensitivity(ms, args.out, rider=rider)
+    write_model_sensitivity(ms, args.out, rider=rider, anneals=anneals)
     if args.json:
         print(json.dumps(ms["gains"], indent=1))
     else:
@@ -999,6 +1016,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "passive moments, smoothing, time constants); a report with every run's "
                     "certificate, tornado charts and a conclusion.",
         epilog="examples:\n  chainopt model-sensitivity --out docs/model_sensitivity --resume\n"
+               "  chainopt model-sensitivity --out docs/model_sensitivity --report-only\n"
                "  chainopt model-sensitivity --alternatives default wraps-off --rings ellipse\n"
                "alternatives: " + " ".join(DEFAULT_ORDER),
         formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -1016,6 +1034,9 @@ def build_parser() -> argparse.ArgumentParser:
     ms.add_argument("--threads", type=int, default=1, help="threads per optimization")
     ms.add_argument("--resume", action="store_true",
                     help="reuse the runs already saved in OUT/checkpoints")
+    ms.add_argument("--report-only", action="store_true",
+                    help="write the report from the runs saved in OUT/checkpoints, computing "
+                         "nothing (a study still running or stopped)")
     ms.add_argument("--out", default=os.path.join(DEFAULT_OUT, "model_sensitivity"))
     ms.add_argument("--json", action="store_true")
     ms.set_defaults(func=cmd_model_sensitivity)

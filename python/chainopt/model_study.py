@@ -27,6 +27,7 @@ from .optimize import optimize
 from .rider import Rider
 
 __all__ = ["Alternative", "ALTERNATIVES", "DEFAULT_ORDER", "MODEL_CV_OPTIONS", "model_sensitivity",
+           "load_model_sensitivity",
            "paper_anneal", "alternative_rider", "GOFFE_SA"]
 
 
@@ -314,6 +315,42 @@ def model_sensitivity(rider: Rider | None = None, alternatives=None, cadences=(9
                                   "source": ALTERNATIVES[n].source}) for n in names},
             "settings": {"cadences": cads, "rings": list(rings), "max_evals": max_evals,
                          "cv_options": cv_options, "seed": seed}}
+
+
+def load_model_sensitivity(checkpoint_dir: str) -> dict:
+    """The study as :func:`model_sensitivity` returns it, from the runs saved in
+    ``checkpoint_dir`` alone (nothing is computed): for a report of a study still running or
+    stopped.  ``"settings"`` holds the saved runs' settings besides the cadences and rings."""
+    runs = []
+    for f in sorted(os.listdir(checkpoint_dir)):
+        if f.endswith(".json") and not f.startswith("paper-anneal"):
+            with open(os.path.join(checkpoint_dir, f), encoding="utf-8") as fh:
+                r = json.load(fh)
+            if isinstance(r, dict) and {"alternative", "cadence_rpm", "ring"} <= set(r):
+                runs.append(r)
+    names = [n for n in DEFAULT_ORDER if any(r["alternative"] == n for r in runs)]
+    cads = sorted({float(r["cadence_rpm"]) for r in runs})
+    rings = [g for g in RINGS if any(r["ring"] == g for r in runs)]
+    runs.sort(key=lambda r: (cads.index(float(r["cadence_rpm"])), names.index(r["alternative"]),
+                             rings.index(r["ring"])))
+
+    def saved(key):  # one value, or the sorted distinct values where the runs differ
+        vals = []
+        for r in runs:
+            v = r.get("settings", {}).get(key)
+            if v not in vals:
+                vals.append(v)
+        return vals[0] if len(vals) == 1 else sorted(vals, key=json.dumps)
+
+    return {"runs": runs, "gains": _gains(runs),
+            "alternatives": {n: ({"factor": "default", "label": "default", "source": ""}
+                                 if n == BASELINE else
+                                 {"factor": ALTERNATIVES[n].factor,
+                                  "label": ALTERNATIVES[n].label,
+                                  "source": ALTERNATIVES[n].source}) for n in names},
+            "settings": {"cadences": cads, "rings": rings,
+                         "max_evals": saved("max_evals"), "cv_options": saved("cv_options"),
+                         "seed": saved("seed")}}
 
 
 def _gains(runs) -> list:

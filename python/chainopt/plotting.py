@@ -490,11 +490,10 @@ def plot_tornado(study: dict, quantity: str = "ratio", ax=None, *, ring: str = "
         ax.legend(loc="lower right", fontsize=7)
     names = {"ratio": "ratio Dmax / Dmin", "orientation_deg": "major axis [deg]",
              "gain_percent": "gain over the circle [%]"}
-    ax.set_xlabel(f"change of the {ring}'s {names.get(quantity, quantity)} "
-                  f"(default {b:.3g})", fontsize=8)
+    ax.set_xlabel(f"change from the default rider's {b:.3g}", fontsize=8)
     ax.set_title(f"{names.get(quantity, quantity)}, {cadence_rpm:g} rpm", fontsize=9)
     lo, hi = ax.get_xlim()
-    pad = 0.35 * (hi - lo)
+    pad = 0.6 * (hi - lo)  # room for the bars' labels
     ax.set_xlim(lo - pad, hi + pad)
     ax.grid(axis="x", alpha=0.3)
     return ax
