@@ -1,8 +1,9 @@
 /*
  * co_leg.c - one leg of the planar rider: co_leg_eval, the pipeline of its stages in order
  *   kinematics (co_kinematics.c) -> musculotendon paths (co_musclepath.c) -> muscles
- *   (co_muscle.c) and passive joint moments -> the equation of motion of the free coordinate
- *   beta (here), with the pedal reaction, crank power, leg energy and knee loads.
+ *   (co_muscle.c, co_activation.c) and passive joint moments (co_passive.c) -> the equation
+ *   of motion of the free coordinate beta (here), with the pedal reaction, crank power, leg
+ *   energy and knee loads.
  *
  * Equation of motion by virtual power along the admissible direction g (Kane's method):
  *   beta_dd * g'Mg = Q.g - sum_i [m_i (J_i qdd0 + c0_i - grav) . J_i g + I_i (j_i.qdd0)(j_i.g)]

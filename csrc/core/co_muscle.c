@@ -1,9 +1,9 @@
 /*
  * co_muscle.c - Hill-type musculotendon kernels (Zajac 1989 structure; curves of De Groote et
- * al. 2016 with the constants of OpenSim's DeGrooteFregly2016Muscle), activation dynamics of
- * the software Rankin & Neptune (2008) used (Raasch et al. 1997, Dynamics Pipeline derivs.c),
- * the excitation pattern (paper eq. 1), passive joint moments, and the musculotendon state of an
- * actuator: the tendon force and the fiber velocity that balances it (co_muscle_state).
+ * al. 2016 with the constants of OpenSim's DeGrooteFregly2016Muscle, and the other force-velocity
+ * curves a rider may select), and the musculotendon state of an actuator: the tendon force and
+ * the fiber velocity that balances it (co_muscle_state).  Activation dynamics and the excitation
+ * pattern are in co_activation.c, passive joint moments in co_passive.c.
  */
 #include <math.h>
 
@@ -215,146 +215,6 @@ double co_tendon_force(double l, double strain0, double *dft) {
   const double e = exp(kt * x);
   if (dft) *dft = c1 * kt * e;
   return c1 * (e - 1.0);
-}
-
-/* Activation dynamics, u and a clipped to [0, 1] (notes/literature sec. 2.1):
- *   CO_ACT_RAASCH (Raasch et al. 1997, as coded in Dynamics Pipeline derivs.c, models 1-3):
- *     da/dt = (u - a) k(u),  k = u / tau_act + (1 - u) / tau_deact;
- *   CO_ACT_SCHUTTE (derivs.c models 4-5): the same while u >= a, (u - a) / tau_deact below;
- *   CO_ACT_DEGROOTE (De Groote et al. 2016; sympy FirstOrderActivationDeGroote2016):
- *     da/dt = [(f + 1/2) / (tau_act g) + g (1/2 - f) / tau_deact] (u - a),
- *     f = tanh(b (u - a)) / 2, g = 1/2 + 3a/2, b = CO_ACT_DEGROOTE_B.
- * The derivatives are derived from these; where a clip is active the clipped variable's is 0. */
-static double degroote_k(double uc, double ac, double ta, double td, double *dk_du,
-                         double *dk_da) {
-  const double th = tanh(CO_ACT_DEGROOTE_B * (uc - ac)), f = 0.5 * th;
-  const double df = 0.5 * CO_ACT_DEGROOTE_B * (1.0 - th * th); /* d f / d u = -d f / d a */
-  const double g = 0.5 + 1.5 * ac;
-  const double k = (f + 0.5) / (ta * g) + g * (0.5 - f) / td;
-  const double kf = 1.0 / (ta * g) - g / td; /* d k / d f */
-  if (dk_du) *dk_du = kf * df;
-  if (dk_da) *dk_da = -kf * df - 1.5 * (f + 0.5) / (ta * g * g) + 1.5 * (0.5 - f) / td;
-  return k;
-}
-
-double co_activation_rate(int form, double u, double a, double tau_act, double tau_deact,
-                          double *dda) {
-  const double uc = co_clip(u, 0.0, 1.0), ac = co_clip(a, 0.0, 1.0);
-  const int ain = a >= 0.0 && a <= 1.0;
-  if (form == CO_ACT_DEGROOTE) {
-    double dk_da;
-    const double k = degroote_k(uc, ac, tau_act, tau_deact, NULL, &dk_da);
-    if (dda) *dda = ain ? -k + (uc - ac) * dk_da : 0.0;
-    return (uc - ac) * k;
-  }
-  const double k = (form == CO_ACT_SCHUTTE && uc < ac)
-                       ? 1.0 / tau_deact
-                       : uc / tau_act + (1.0 - uc) / tau_deact;
-  if (dda) *dda = ain ? -k : 0.0;
-  return (uc - ac) * k;
-}
-
-/* d(da/dt)/du of co_activation_rate: for 0 <= u <= 1, Raasch's
- *   d/du [(u - a) k(u)] = k + (u - a) (1/tau_act - 1/tau_deact),  k = u/tau_act + (1-u)/tau_deact;
- * Schutte's 1/tau_deact below u = a; De Groote's k + (u - a) dk/du; 0 where the clip of u is
- * active (u < 0 or u > 1). */
-double co_activation_rate_du(int form, double u, double a, double tau_act, double tau_deact) {
-  if (u < 0.0 || u > 1.0) return 0.0;
-  const double ac = co_clip(a, 0.0, 1.0);
-  if (form == CO_ACT_DEGROOTE) {
-    double dk_du;
-    const double k = degroote_k(u, ac, tau_act, tau_deact, &dk_du, NULL);
-    return k + (u - ac) * dk_du;
-  }
-  if (form == CO_ACT_SCHUTTE && u < ac) return 1.0 / tau_deact;
-  return u / tau_act + (1.0 - u) / tau_deact + (u - ac) * (1.0 / tau_act - 1.0 / tau_deact);
-}
-
-/* Excitation, Rankin & Neptune (2008) eq. (1): u = A exp(-0.5 |((t - mu)/sigma)^n|), with t and
- * mu, sigma as fractions of the crank period and the periodic distance d = phase - mu wrapped
- * into [-0.5, 0.5) (|d| is continuous across the wrap). */
-double co_excitation(const double p[4], double phase) {
-  const double A = p[0], mu = p[1], sigma = p[2], n = p[3];
-  double d = phase - mu;
-  d -= floor(d + 0.5);
-  const double x = fabs(d) / sigma;
-  return A * exp(-0.5 * pow(x, n));
-}
-
-/* Partial derivatives of eq. (1) (derived): with d wrapped as above, x = |d|/sigma and
- * e = exp(-x^n/2),
- *   du/dA = e,  du/dmu = A e (n/2) x^(n-1) sgn(d) / sigma,  du/dsigma = A e (n/2) x^n / sigma,
- *   du/dn = -A e (x^n/2) ln x  (0 at x = 0, the limit).
- * At d = 0 du/dmu is taken as 0 (for n = 1 the pattern has a kink there, for n < 1 an integrable
- * singularity of measure zero in time; for n > 1 it is 0); at |d| = 1/2 the periodic distance has
- * a kink and the one-sided value of the branch d in [-1/2, 1/2) is returned. */
-double co_excitation_grad(const double p[4], double phase, double du[4]) {
-  const double A = p[0], mu = p[1], sigma = p[2], n = p[3];
-  double d = phase - mu;
-  d -= floor(d + 0.5);
-  const double x = fabs(d) / sigma;
-  const double xn = pow(x, n);
-  const double e = exp(-0.5 * xn);
-  du[0] = e;
-  du[1] = (x > 0.0) ? A * e * 0.5 * n * (xn / x) * co_sgn(d) / sigma : 0.0;
-  du[2] = A * e * 0.5 * n * xn / sigma;
-  du[3] = (x > 0.0) ? -A * e * 0.5 * xn * log(x) : 0.0;
-  return A * e;
-}
-
-/* ---------------------------------------------------------------------------------------------
- * Passive joint moments on the generalized coordinates (hip_flexion_r, knee_angle_r,
- * ankle_angle_r) [N m].
- * ------------------------------------------------------------------------------------------- */
-/* Riener & Edrich (1999) J Biomech 32:539, angles in degrees: hip flexion phH, knee flexion phK,
- * ankle plantarflexion phA; moments positive in the sense of the angle. */
-static void riener_edrich(double phH, double phK, double phA, double *MH, double *MK,
-                          double *MA) {
-  *MH = exp(1.4655 - 0.0034 * phK - 0.0750 * phH) - exp(1.3403 - 0.0226 * phK + 0.0305 * phH) +
-        8.072;
-  *MK = exp(1.800 - 0.0460 * phA - 0.0352 * phK + 0.0217 * phH) -
-        exp(-3.971 - 0.0004 * phA + 0.0495 * phK - 0.0128 * phH) - 4.820 + exp(2.220 - 0.150 * phK);
-  *MA = exp(2.1016 - 0.0843 * phA - 0.0176 * phK) - exp(-7.9763 + 0.1949 * phA + 0.0008 * phK) -
-        1.792;
-}
-
-void co_passive_moments(int model, const double q[3], const double qd[3], double damping,
-                        double M[3]) {
-  const double deg = 180.0 / CO_PI;
-  M[0] = M[1] = M[2] = 0.0;
-  if (model == CO_PASSIVE_ANDERSON) {
-    /* Anderson (1999) joint-limit moments as coded in Falisse et al. 3dpredictsim
-     * PassiveMomentsData.m: tau = k1 exp(k2 (q - th2)) + k3 exp(k4 (q - th1)), OpenSim signs. */
-    static const double K[3][6] = {{-2.44, 5.05, 1.51, -21.88, -0.6981, 1.81},
-                                   {-6.09, 33.94, 11.03, -11.33, -2.40, 0.13},
-                                   {-2.03, 38.11, 0.18, -12.12, -0.74, 0.52}};
-    for (int j = 0; j < 3; j++)
-      M[j] = K[j][0] * exp(K[j][1] * (q[j] - K[j][5])) + K[j][2] * exp(K[j][3] * (q[j] - K[j][4]));
-  } else if (model == CO_PASSIVE_RIENER) {
-    double MH, MK, MA;
-    riener_edrich(q[0] * deg, -q[1] * deg, -q[2] * deg, &MH, &MK, &MA);
-    M[0] = MH;  /* hip flexion moment acts on +hip_flexion */
-    M[1] = -MK; /* knee flexion moment acts on -knee_angle */
-    M[2] = -MA; /* plantarflexion moment acts on -ankle_angle */
-  } else if (model == CO_PASSIVE_DAVY_AUDU) {
-    /* Davy & Audu (1987) form with the constants of Audu's thesis (1985, Table 2.4), angles in
-     * rad, flexion positive, moments positive in flexion (literature notes sec. 1.1) */
-    const double h = q[0], k = -q[1];
-    M[0] = 2.6 * exp(-5.8 * (h - 0.1744)) - 8.7 * exp(-1.3 * (0.95 - h));
-    M[1] = -(-3.1 * exp(-5.9 * (-k + 1.218)) + 10.5 * exp(-11.8 * (k - 0.09)));
-    double MH, MK, MA;
-    riener_edrich(q[0] * deg, -q[1] * deg, -q[2] * deg, &MH, &MK, &MA);
-    M[2] = -MA;
-  }
-  if (model != CO_PASSIVE_NONE) {
-    /* Straight-knee stop: the pedal linkage (hip, knee, ankle, spindle) has a dead point with
-     * the knee straight, where the foot angle cannot drive the chain.  Anderson's knee-extension
-     * limit (k1 = -6.09 N m, k2 = 33.94 /rad) moved from +7.4 deg hyperextension to 5.2 deg
-     * flexion (q = -0.09 rad) keeps the leg off it; below 25 deg flexion its moment is < 2e-4
-     * N m, so ordinary pedaling is unaffected (chainopt's choice). */
-    M[1] += -6.09 * exp(33.94 * (q[1] + 0.09));
-  }
-  for (int j = 0; j < 3; j++) M[j] -= damping * qd[j];
 }
 
 /* ---------------------------------------------------------------------------------------------

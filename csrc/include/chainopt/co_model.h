@@ -205,7 +205,7 @@ typedef struct co_model {
 int co_model_check(const co_model *m, char *err, size_t errsz);
 
 /* ---------------------------------------------------------------------------------------------
- * Kernels (pure functions, SI, cited in co_muscle.c)
+ * Kernels (pure functions, SI, cited in co_muscle.c, co_activation.c and co_passive.c)
  * ------------------------------------------------------------------------------------------- */
 double co_muscle_fl_active(double lm, double *dfl);  /* De Groote et al. 2016 */
 double co_muscle_fl_passive(double lm, double *dfp); /* De Groote et al. 2016, C1 at l = 1 */
