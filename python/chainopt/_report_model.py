@@ -23,6 +23,15 @@ _PAPER_COL = {"ratio": 3, "gain_percent": 2, "orientation_deg": 4}
 _QTY = (("ratio", "ratio"), ("orientation_deg", "major axis deg"), ("gain_percent", "gain %"))
 
 
+def _uncertified(ms, cad, ring) -> set:
+    """Alternatives whose circle or ``ring`` optimum at ``cad`` is not certified."""
+    cert = {}
+    for r in ms["runs"]:
+        if float(r["cadence_rpm"]) == float(cad) and r["ring"] in ("circular", ring):
+            cert.setdefault(r["alternative"], []).append(_certified(r))
+    return {n for n, c in cert.items() if len(c) != 2 or not all(c)}
+
+
 def _certified(run) -> bool:
     c = Certificate.from_dict(run["certificate"])
     return bool(c.converged) and (c.starts_agreeing or 0) >= 3
@@ -67,9 +76,20 @@ def conclusion(ms: dict, cadence_rpm: float = 90.0, ring: str = "ellipse") -> li
     out.append(f"- Default rider at {cadence_rpm:g} rpm: {ring} ratio {b['ratio']:.2f}, major "
                f"axis {b['orientation_deg']:.1f} deg, gain {b['gain_percent']:+.2f} % "
                f"(paper: {pr}, {po} deg, {pg} %).")
+    # only alternatives whose circle and ring optima are both certified enter the comparison
+    cert = {}
+    for r in ms["runs"]:
+        if float(r["cadence_rpm"]) == float(cadence_rpm) and r["ring"] in ("circular", ring):
+            cert.setdefault(r["alternative"], []).append(_certified(r))
+    uncertified = [n for n in rows if n != "default" and not (len(cert.get(n, ())) == 2
+                                                               and all(cert[n]))]
+    if uncertified:
+        out.append("- Not certified, left out below (fewer than 3 agreeing starts on the circle "
+                   f"or the {ring}): " + ", ".join(
+                       f"{alts[n]['factor']} {alts[n]['label']}" for n in uncertified) + ".")
     moves = []
     for n, g in rows.items():
-        if n == "default" or g.get(f"{ring}_ratio") is None:
+        if n == "default" or g.get(f"{ring}_ratio") is None or n in uncertified:
             continue
         d = {q: g[f"{ring}_{q}"] - b[q] for q, _ in _QTY}
         toward = abs(g[f"{ring}_ratio"] - pr) < abs(b["ratio"] - pr)
@@ -86,7 +106,7 @@ def conclusion(ms: dict, cadence_rpm: float = 90.0, ring: str = "ellipse") -> li
         out.append("- Away from it or no change: " + "; ".join(
             f"{alts[n]['factor']} {alts[n]['label']} (ratio {d['ratio']:+.2f}, gain "
             f"{d['gain_percent']:+.2f} points)" for _, n, d, _ in away) + ".")
-    inside = [n for n, g in rows.items() if n != "default" and
+    inside = [n for n, g in rows.items() if n != "default" and n not in uncertified and
               all(g.get(f"{ring}_{q}") is not None and
                   PAPER_BAND[q][0] - tol <= g[f"{ring}_{q}"] <= PAPER_BAND[q][1] + tol
                   for q, tol in (("ratio", 0.05), ("gain_percent", 0.5),
@@ -196,15 +216,20 @@ def write_model_sensitivity(ms: dict, out: str, *, rider=None, anneals=()) -> No
             continue
         panels = [("ellipse", "ratio"), ("ellipse", "orientation_deg"),
                   ("ellipse", "gain_percent")]
-        if any(g.get("free_gain_percent") is not None for g in have) and \
+        # the free ring's panel once most alternatives have one
+        if sum(g.get("free_gain_percent") is not None for g in have) * 2 >= len(have) and \
                 base[0].get("free_gain_percent") is not None:
             panels.append(("free", "gain_percent"))
-        fig, axs = plt.subplots(1, len(panels), figsize=(5.2 * len(panels), 5.4))
+        factors = {ms["alternatives"][g["alternative"]]["factor"] for g in have}
+        fig, axs = plt.subplots(1, len(panels), figsize=(5.6 * len(panels),
+                                                         max(5.4, 1.5 + 0.55 * len(factors))))
         for ax, (ring, q) in zip(np.atleast_1d(axs), panels):
-            plot_tornado(ms, q, ax, ring=ring, cadence_rpm=cad, paper=_paper(cad, q))
+            plot_tornado(ms, q, ax, ring=ring, cadence_rpm=cad, paper=_paper(cad, q),
+                         exclude=_uncertified(ms, cad, ring))
             ax.set_title(f"{ring}: " + ax.get_title(), fontsize=9)
         fig.suptitle(f"Which modelling choices move the optimal ring ({cad:g} rpm; one "
-                     "factor at a time from the default rider)", fontsize=10)
+                     "factor at a time from the default rider; certified runs only)",
+                     fontsize=10)
         fig.tight_layout()
         name = f"tornado_{cad:g}rpm.png"
         fig.savefig(os.path.join(out, name), dpi=110)

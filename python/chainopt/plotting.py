@@ -450,12 +450,13 @@ def plot_ratio_limits(study: dict, ax=None, *, rings=None):
 
 
 def plot_tornado(study: dict, quantity: str = "ratio", ax=None, *, ring: str = "ellipse",
-                 cadence_rpm: float = 90.0, paper=None):
+                 cadence_rpm: float = 90.0, paper=None, exclude=()):
     """:func:`chainopt.study.model_sensitivity`: one bar per alternative, the change of
     ``quantity`` (``"ratio"``, ``"orientation_deg"`` or ``"gain_percent"`` of ``ring``) from
     the default rider's optimum, grouped by factor and sorted by the factor's largest change;
     ``paper``: the paper's value, drawn as a dashed line at its difference from the default.
-    Alternatives without a result at ``cadence_rpm`` are left out.  Returns the axes."""
+    Alternatives without a result at ``cadence_rpm``, and those in ``exclude`` (e.g. not
+    certified), are left out.  Returns the axes."""
     ax = _axes(ax)
     key = f"{ring}_{quantity}"
     rows = {(g["alternative"], float(g["cadence_rpm"])): g for g in study["gains"]}
@@ -466,7 +467,8 @@ def plot_tornado(study: dict, quantity: str = "ratio", ax=None, *, ring: str = "
     alts = study["alternatives"]
     by_factor = {}
     for (name, c), g in rows.items():
-        if c != float(cadence_rpm) or name == "default" or g.get(key) is None:
+        if (c != float(cadence_rpm) or name == "default" or g.get(key) is None
+                or name in exclude):
             continue
         by_factor.setdefault(alts[name]["factor"], []).append(
             (alts[name]["label"], float(g[key]) - b))
