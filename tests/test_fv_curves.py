@@ -23,6 +23,16 @@ from test_sensitivity import SPACE, agreement, design, fd_gradient
 FD_TOL = 2.8e-4
 
 
+def worst_fd_error(rider):
+    """The largest e_i of the adjoint gradient against central differences (VAS A, SOL mu,
+    ring a) on the oval design, both at rtol 1e-10: (error, component name, every e_i)."""
+    x = design("oval")
+    g = adjoint_gradient(rider.core, x, 1e-10)
+    e = agreement(g, fd_gradient(rider, x, (12, 21, 40), rtol=1e-10))
+    worst = max(e, key=e.get)
+    return e[worst], SPACE.names[worst], e
+
+
 @pytest.mark.parametrize("curve", sorted(FV_CURVES))
 @pytest.mark.parametrize("strain", [0.01, 0.033, 0.05])
 def test_static_tendon_force_is_f0_cos_alpha0(curve, strain):
@@ -77,13 +87,8 @@ def test_simulation_with_each_curve_closes_its_energy_balance(curve):
 def test_thelen_gradient_matches_central_differences():
     """The curve whose f_V depends on activation (the adjoint's d f_V / d a term): measured
     e_i at most 2.2e-5 (oval, VAS A)."""
-    rider = chainopt.Rider.default(fv_curve="thelen")
-    x = design("oval")
-    g = adjoint_gradient(rider.core, x, 1e-10)
-    d = fd_gradient(rider, x, (12, 21, 40), rtol=1e-10)
-    e = agreement(g, d)
-    worst = max(e, key=e.get)
-    assert e[worst] <= FD_TOL, (SPACE.names[worst], e)
+    err, name, e = worst_fd_error(chainopt.Rider.default(fv_curve="thelen"))
+    assert err <= FD_TOL, (name, e)
 
 
 @pytest.mark.parametrize("form", ["schutte", "degroote"])
@@ -104,11 +109,6 @@ def test_activation_form_gradient_matches_central_differences():
     """De Groote's activation form (its d(da/dt)/da and d/du in the adjoint): measured e_i
     1.5e-5 on the oval (VAS A); with Schutte's form at most 2.8e-5, on the circle at most
     3.4e-5.  FD_TOL is 10 x the largest of these and the curves' measures above."""
-    rider = chainopt.Rider.default(activation="degroote")
-    x = design("oval")
-    g = adjoint_gradient(rider.core, x, 1e-10)
-    d = fd_gradient(rider, x, (12, 21, 40), rtol=1e-10)
-    e = agreement(g, d)
-    worst = max(e, key=e.get)
-    print(f"\nactivation degroote: worst e = {e[worst]:.1e} ({SPACE.names[worst]})")
-    assert e[worst] <= FD_TOL, (SPACE.names[worst], e)
+    err, name, e = worst_fd_error(chainopt.Rider.default(activation="degroote"))
+    print(f"\nactivation degroote: worst e = {err:.1e} ({name})")
+    assert err <= FD_TOL, (name, e)

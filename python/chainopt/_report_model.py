@@ -77,12 +77,8 @@ def conclusion(ms: dict, cadence_rpm: float = 90.0, ring: str = "ellipse") -> li
                f"axis {b['orientation_deg']:.1f} deg, gain {b['gain_percent']:+.2f} % "
                f"(paper: {pr}, {po} deg, {pg} %).")
     # only alternatives whose circle and ring optima are both certified enter the comparison
-    cert = {}
-    for r in ms["runs"]:
-        if float(r["cadence_rpm"]) == float(cadence_rpm) and r["ring"] in ("circular", ring):
-            cert.setdefault(r["alternative"], []).append(_certified(r))
-    uncertified = [n for n in rows if n != "default" and not (len(cert.get(n, ())) == 2
-                                                               and all(cert[n]))]
+    bad = _uncertified(ms, cadence_rpm, ring)
+    uncertified = [n for n in rows if n != "default" and n in bad]
     if uncertified:
         out.append("- Not certified, left out below (fewer than 3 agreeing starts on the circle "
                    f"or the {ring}): " + ", ".join(
@@ -277,11 +273,13 @@ def write_model_sensitivity(ms: dict, out: str, *, rider=None, anneals=()) -> No
                 cert.append(("yes" if _certified(r) else "no") +
                             f" {c.starts_agreeing}/{c.starts}")
             lines.append(
-                f"| {n} | {alts[n]['factor']}: {alts[n]['label']} | {_fmt(g['circular_W'], '.1f')}"
-                f" | {_fmt(g['ellipse_W'], '.1f')} ({_fmt(g['ellipse_gain_percent'], '+.2f')} %)"
-                f" | {_fmt(g['ellipse_ratio'], '.3f')} | {_fmt(g['ellipse_orientation_deg'], '.1f')}"
-                f" | {_fmt(g['free_W'], '.1f')} ({_fmt(g['free_gain_percent'], '+.2f')} %)"
-                f" | {_fmt(g['free_ratio'], '.3f')} | {' / '.join(cert)} |")
+                f"| {n} | {alts[n]['factor']}: {alts[n]['label']} "
+                f"| {_fmt(g['circular_W'], '.1f')} "
+                f"| {_fmt(g['ellipse_W'], '.1f')} ({_fmt(g['ellipse_gain_percent'], '+.2f')} %) "
+                f"| {_fmt(g['ellipse_ratio'], '.3f')} "
+                f"| {_fmt(g['ellipse_orientation_deg'], '.1f')} "
+                f"| {_fmt(g['free_W'], '.1f')} ({_fmt(g['free_gain_percent'], '+.2f')} %) "
+                f"| {_fmt(g['free_ratio'], '.3f')} | {' / '.join(cert)} |")
         lines.append("")
     if anneals:
         lines += _anneal_lines(anneals, ms)

@@ -110,8 +110,9 @@ ALTERNATIVES = {
                               "the standing pose, as OpenSim's scale tool does (Rider."
                               "wrap_slack); the default keeps gait2392's values"),
     "tendon5": Alternative("tendon strain at F0", "5 %", {"tendon_strain": 0.05},
-                           "OpenSim's De Groote-Fregly tendon, strain 0.049 at F0 (notes/literature sec. "
-                           "3.3); the default is Zajac 1989's 3.3 % (sec. 3.1)"),
+                           "OpenSim's De Groote-Fregly tendon, strain 0.049 at F0 "
+                           "(notes/literature sec. 3.3); the default is Zajac 1989's 3.3 % "
+                           "(sec. 3.1)"),
     "tendon1": Alternative("tendon strain at F0", "1 % (stiff)", {"tendon_strain": 0.01},
                            "a stiff tendon, toward the rigid tendon of simpler models"),
     "vmax12": Alternative("v_max", "12 l_opt/s", {"vmax": 12.0},
@@ -175,6 +176,14 @@ def _run_file(ckdir, name, cad, ring):
     return os.path.join(ckdir, f"{name}-{cad:g}rpm-{ring}")
 
 
+def _alternatives_info(names) -> dict:
+    """name -> {"factor", "label", "source"} of each of ``names`` (the default rider's row
+    included), as the study's result carries them."""
+    return {n: ({"factor": "default", "label": "default", "source": ""} if n == BASELINE else
+                {"factor": ALTERNATIVES[n].factor, "label": ALTERNATIVES[n].label,
+                 "source": ALTERNATIVES[n].source}) for n in names}
+
+
 def _certified_result(r) -> bool:
     """An optimization's certificate holds: converged, and at least CONVERGE["agree"] starts
     within AGREE_TOL of the best."""
@@ -186,7 +195,7 @@ def _certified_result(r) -> bool:
 
 def _sensitivity_task(task: dict) -> dict:
     """One re-optimization of the study (a top-level function, for process pools)."""
-    from .study import _opt_to_json
+    from .study import _opt_to_json, start_dict
 
     name, cad, ring = task["alternative"], task["cadence_rpm"], task["ring"]
     base = _run_file(task["checkpoint_dir"], name, cad, ring) if task["checkpoint_dir"] else None
@@ -224,7 +233,6 @@ def _sensitivity_task(task: dict) -> dict:
                                      r2.mean_crank_power > r.mean_crank_power):
             r = r2
         retry["kept"] = "effort start" if r is r2 else "warm start"
-    from .study import start_dict
 
     out = {"alternative": name, "cadence_rpm": cad, "ring": ring, "settings": settings,
            "mean_crank_power_W": r.mean_crank_power,
@@ -307,12 +315,7 @@ def model_sensitivity(rider: Rider | None = None, alternatives=None, cadences=(9
     order = {n: i for i, n in enumerate(names)}
     runs.sort(key=lambda r: (cads.index(r["cadence_rpm"]), order[r["alternative"]],
                              list(rings).index(r["ring"])))
-    return {"runs": runs, "gains": _gains(runs),
-            "alternatives": {n: ({"factor": "default", "label": "default", "source": ""}
-                                 if n == BASELINE else
-                                 {"factor": ALTERNATIVES[n].factor,
-                                  "label": ALTERNATIVES[n].label,
-                                  "source": ALTERNATIVES[n].source}) for n in names},
+    return {"runs": runs, "gains": _gains(runs), "alternatives": _alternatives_info(names),
             "settings": {"cadences": cads, "rings": list(rings), "max_evals": max_evals,
                          "cv_options": cv_options, "seed": seed}}
 
@@ -342,12 +345,7 @@ def load_model_sensitivity(checkpoint_dir: str) -> dict:
                 vals.append(v)
         return vals[0] if len(vals) == 1 else sorted(vals, key=json.dumps)
 
-    return {"runs": runs, "gains": _gains(runs),
-            "alternatives": {n: ({"factor": "default", "label": "default", "source": ""}
-                                 if n == BASELINE else
-                                 {"factor": ALTERNATIVES[n].factor,
-                                  "label": ALTERNATIVES[n].label,
-                                  "source": ALTERNATIVES[n].source}) for n in names},
+    return {"runs": runs, "gains": _gains(runs), "alternatives": _alternatives_info(names),
             "settings": {"cadences": cads, "rings": rings,
                          "max_evals": saved("max_evals"), "cv_options": saved("cv_options"),
                          "seed": saved("seed")}}

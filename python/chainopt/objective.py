@@ -41,8 +41,8 @@ GRADIENT_RTOL = 1e-6
 #: largest change of the foot angle over the analysed revolution [rad] of a design an optimizer
 #: accepts on the default path, cycles="steady" (larger: scored as failed, counted in
 #: ``nfail``; its gradient stages keep the limit on their fixed revolutions).  A motion that
-#: drifts toward another orbit can hold its power for revolutions: a 90-rpm circular design of an annealing
-#: start drifted by 0.44-0.78 deg a revolution (7.7e-3 to 1.4e-2 rad) while its power stayed
+#: drifts toward another orbit can hold its power for revolutions: a 90-rpm circular design of
+#: an annealing start drifted by 0.44-0.78 deg a revolution (7.7e-3 to 1.4e-2 rad) while its power stayed
 #: within 1e-4 from revolution 3 to 4, then fell by 2.5 % by revolution 10.  The committed
 #: optima of docs/reproduce drift by at most 0.003 deg (5e-5 rad) at revolution 4.  A larger
 #: change that shrinks to at most ``_core.SIMOPT_DEFAULTS["drift_decay"]`` (0.7) of the

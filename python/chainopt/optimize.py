@@ -712,11 +712,10 @@ def _converge(obj, space, x0, max_evals, seed, chains, sa_options, bar, cv, free
     ok = [e for e in ends if math.isfinite(e.mean_crank_power)]
     ok.sort(key=lambda e: -e.mean_crank_power)
     ends = ok + [e for e in ends if not math.isfinite(e.mean_crank_power)]
-    msg = f"converge: {len(ends)} starts"
+    msg = f"converge: {len(ends)} of {K} starts" if len(ends) < K else \
+        f"converge: {len(ends)} starts"
     if len(ends) > K:
         msg += f" ({K}, then more until {cv['agree']} agreed)"
-    elif len(ends) < K:
-        msg = f"converge: {len(ends)} of {K} starts"
     if ends:
         msg += "; best start: " + ends[0].message
     return ends, msg
@@ -1041,6 +1040,7 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free",
     finally:
         if ckpt is not None:
             ckpt.close()  # the checkpoint file's lock
+
 
 def _agreeing(ends) -> int:
     """How many of the start ends are within AGREE_TOL of the best one's power."""

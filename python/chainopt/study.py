@@ -763,8 +763,9 @@ def ratio_limit_study(rider: Rider | None = None, cadences=(60.0, 90.0, 120.0), 
     Excitation, OptResult or RingStudy} or the default method's with ``base_evals``).
     Answers "what does a 1.1, 1.2 or 1.3 ring give me?".  The previous limit's optimum is
     within every larger limit: where a run ends lower, it stands (``carried`` in the point).
-    ``checkpoint``: a JSON file saved after every point, resumed with the same settings.  Returns {"cadences": {rpm: {"limits",
-    "power_W", "gain_percent", "ratio", "orientation_deg", "points"}}, ...}."""
+    ``checkpoint``: a JSON file saved after every point, resumed with the same settings.
+    Returns {"cadences": {rpm: {"limits", "power_W", "gain_percent", "ratio",
+    "orientation_deg", "points"}}, ...}."""
     rider = _rider_arg(rider)
     cadences = _cadences_arg("cadences", cadences)
     limits = sorted(V.real(f"limits[{i}]", v, lo=1.0, hi=4.0)
