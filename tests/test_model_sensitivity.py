@@ -133,11 +133,18 @@ def test_study_resumes_from_saved_runs_of_the_same_settings(ms, rider, monkeypat
     assert len(calls) == 1
 
 
-def test_paper_anneal_on_a_tiny_budget(rider):
+def test_paper_anneal_on_a_tiny_budget(rider, tmp_path):
     a = study.paper_anneal(rider, 90.0, max_evals=12, threads=1)
     assert a["nfev"] <= 12 and math.isfinite(a["mean_crank_power_W"])
     assert a["ring"]["ratio"] >= 1.0 and len(a["x"]) == 45
     assert M.GOFFE_SA == {"ns": 20, "nt": 5, "rt": 0.85}
+    # saved beside the runs, found by the report, and not run again on resume
+    ck = str(tmp_path / "ck")
+    s = M.saved_paper_anneal(ck, 90.0, 12, rider=rider, threads=1)
+    assert os.path.exists(os.path.join(ck, "paper-anneal-12.json"))
+    assert s["mean_crank_power_W"] == a["mean_crank_power_W"]  # one seed: the same run
+    assert M.load_paper_anneals(ck) == [s]
+    assert M.saved_paper_anneal(ck, 90.0, 12, rider=rider, threads=1) == s
 
 
 def test_load_from_the_saved_runs(ms):
@@ -199,6 +206,8 @@ def test_cli_model_sensitivity(tmp_path, capsys):
     assert os.path.exists(os.path.join(out, "README.md"))
     with pytest.raises(SystemExit):
         main(["model-sensitivity", "--workers", "0", "--out", out])
+    with pytest.raises(SystemExit):
+        main(["model-sensitivity", "--anneal", "0", "--out", out])
     os.remove(os.path.join(out, "README.md"))
     assert main(["model-sensitivity", "--report-only", "--out", out]) == 0
     assert "| default |" in open(os.path.join(out, "README.md")).read()

@@ -597,7 +597,8 @@ def cmd_model_sensitivity(args) -> int:
     import concurrent.futures as cf
     import multiprocessing
 
-    from .model_study import DEFAULT_ORDER, MODEL_CV_OPTIONS, model_sensitivity
+    from .model_study import (DEFAULT_ORDER, MODEL_CV_OPTIONS, load_paper_anneals,
+                              model_sensitivity, saved_paper_anneal)
     from .report import write_model_sensitivity
 
     cv = dict(MODEL_CV_OPTIONS)
@@ -608,14 +609,13 @@ def cmd_model_sensitivity(args) -> int:
         ex = cf.ProcessPoolExecutor(args.workers,
                                     mp_context=multiprocessing.get_context("spawn"))
     rider = _rider_from_args(args)
-    anneals = []
     ck = os.path.join(args.out, "checkpoints")
-    if os.path.isdir(ck):
-        for f in sorted(os.listdir(ck)):
-            if f.startswith("paper-anneal-") and f.endswith(".json"):
-                with open(os.path.join(ck, f), encoding="utf-8") as fh:
-                    anneals.append(json.load(fh))
-        anneals.sort(key=lambda a: (a["cadence_rpm"], a["nfev"]))
+    if not args.report_only:
+        for n in args.anneal or ():
+            for cad in args.cadences:
+                saved_paper_anneal(ck, cad, n, resume=args.resume, rider=rider,
+                                   threads=args.threads, progress=not args.json)
+    anneals = load_paper_anneals(ck)
     if args.report_only:
         from .model_study import load_model_sensitivity
 
@@ -713,7 +713,8 @@ def _check_options(args) -> None:
         raise UsageError("--resume needs --checkpoint PATH")
     if args.command == "model-sensitivity":
         for opt, v, lo in (("--workers", args.workers, 1), ("--threads", args.threads, 1),
-                           ("--budget", args.budget, 1), ("--starts", args.starts, 0)):
+                           ("--budget", args.budget, 1), ("--starts", args.starts, 0),
+                           *(("--anneal", n, 1) for n in args.anneal or ())):
             if v < lo:
                 raise UsageError(f"{opt} must be at least {lo}, got {v}")
 
@@ -1017,6 +1018,8 @@ def build_parser() -> argparse.ArgumentParser:
                     "certificate, tornado charts and a conclusion.",
         epilog="examples:\n  chainopt model-sensitivity --out docs/model_sensitivity --resume\n"
                "  chainopt model-sensitivity --out docs/model_sensitivity --report-only\n"
+               "  chainopt model-sensitivity --out docs/model_sensitivity --resume "
+               "--anneal 10000\n"
                "  chainopt model-sensitivity --alternatives default wraps-off --rings ellipse\n"
                "alternatives: " + " ".join(DEFAULT_ORDER),
         formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -1034,6 +1037,10 @@ def build_parser() -> argparse.ArgumentParser:
     ms.add_argument("--threads", type=int, default=1, help="threads per optimization")
     ms.add_argument("--resume", action="store_true",
                     help="reuse the runs already saved in OUT/checkpoints")
+    ms.add_argument("--anneal", type=int, nargs="+", metavar="EVALS",
+                    help="also run the paper's annealing (study.paper_anneal) with these "
+                         "budgets at each cadence, saved beside the runs (the committed study: "
+                         "--anneal 10000)")
     ms.add_argument("--report-only", action="store_true",
                     help="write the report from the runs saved in OUT/checkpoints, computing "
                          "nothing (a study still running or stopped)")

@@ -27,7 +27,7 @@ from .optimize import optimize
 from .rider import Rider
 
 __all__ = ["Alternative", "ALTERNATIVES", "DEFAULT_ORDER", "MODEL_CV_OPTIONS", "model_sensitivity",
-           "load_model_sensitivity",
+           "load_model_sensitivity", "saved_paper_anneal", "load_paper_anneals",
            "paper_anneal", "alternative_rider", "GOFFE_SA"]
 
 
@@ -393,7 +393,40 @@ def paper_anneal(rider: Rider | None = None, cadence_rpm: float = 90.0, *,
     r = optimize(rider, cadence_rpm, ring="free", method="sa", seed=seed, max_evals=max_evals,
                  x0=space.circle_start(), sa_options=dict(GOFFE_SA), chains=1, threads=threads,
                  progress=progress, checkpoint=checkpoint, resume=resume)
-    return {"cadence_rpm": cadence_rpm, "max_evals": max_evals, "seed": seed,
-            "mean_crank_power_W": r.mean_crank_power, "ring": ring_dict(r.ring),
-            "nfev": r.nfev, "message": r.message, "x": [float(v) for v in r.x],
-            "history": np.asarray(r.history).tolist(), "wall_time_s": r.wall_time}
+    out = {"cadence_rpm": cadence_rpm, "max_evals": max_evals, "seed": seed,
+           "mean_crank_power_W": r.mean_crank_power, "ring": ring_dict(r.ring),
+           "nfev": r.nfev, "message": r.message, "x": [float(v) for v in r.x],
+           "history": np.asarray(r.history).tolist(), "wall_time_s": r.wall_time}
+    return out
+
+
+def _anneal_file(checkpoint_dir, cadence_rpm, max_evals):
+    tail = "" if float(cadence_rpm) == 90.0 else f"-{cadence_rpm:g}rpm"
+    return os.path.join(checkpoint_dir, f"paper-anneal-{max_evals}{tail}")
+
+
+def saved_paper_anneal(checkpoint_dir: str, cadence_rpm: float = 90.0,
+                       max_evals: int = 10_000, *, resume: bool = True, **kw) -> dict:
+    """:func:`paper_anneal` saved in ``checkpoint_dir`` (``paper-anneal-<evals>.json``, its
+    annealing checkpoint beside it): with ``resume``, a saved result is returned as it is and
+    a stopped annealing continues."""
+    base = _anneal_file(checkpoint_dir, cadence_rpm, max_evals)
+    if resume and os.path.exists(base + ".json"):
+        with open(base + ".json", encoding="utf-8") as fh:
+            return json.load(fh)
+    os.makedirs(checkpoint_dir, exist_ok=True)
+    out = paper_anneal(cadence_rpm=cadence_rpm, max_evals=max_evals, checkpoint=base + ".ckpt",
+                       resume=resume, **kw)
+    atomic_write_text(base + ".json", json.dumps(out, indent=1))
+    return out
+
+
+def load_paper_anneals(checkpoint_dir: str) -> list:
+    """Every :func:`saved_paper_anneal` result in ``checkpoint_dir``, by cadence and budget."""
+    out = []
+    if os.path.isdir(checkpoint_dir):
+        for f in sorted(os.listdir(checkpoint_dir)):
+            if f.startswith("paper-anneal-") and f.endswith(".json"):
+                with open(os.path.join(checkpoint_dir, f), encoding="utf-8") as fh:
+                    out.append(json.load(fh))
+    return sorted(out, key=lambda a: (a["cadence_rpm"], a["nfev"]))
