@@ -72,7 +72,8 @@ double co_muscle_fv_inverse(double f) {
  *               continued below V = -1 by its tangent there, f = (1 + V) / (1 + 1 / k);
  *   eccentric   f = (fmax V + K) / (V + K)         (f(0) = 1, f -> fmax).
  * Constants (notes/literature secs. 3.1-3.2):
- *   SIMM default curve (Delp 1990 spline, closed forms fitted there to 4e-7 and 3e-5):
+ *   SIMM default curve (Delp 1990 spline; these closed forms match its points within 4e-7
+ *   concentric and 8.6e-5 eccentric, measured in tests/c/test_force_velocity.c):
  *     k = 0.25, fmax = 1.8, K = 0.033;
  *   SIMM 2-state model (Schutte 1993, gmc.c): k = kv = 0.15, fmax = 1.4,
  *     K = slope_k kv / (kv + 1) = 0.13 * 0.15 / 1.15;
@@ -126,13 +127,13 @@ static double fv_rational_curve(const fv_rational *c, double V, double *df) {
     x0 = 0.0, f0 = 1.0, m0 = s0, f1 = fb, m1 = mb;
   }
   /* cubic Hermite on [x0, x0 + h] in t = (V - x0) / h */
-  const double t = (V - x0) / h, w = h;
+  const double t = (V - x0) / h;
   const double t2 = t * t, t3 = t2 * t;
   const double h00 = 2 * t3 - 3 * t2 + 1, h10 = t3 - 2 * t2 + t, h01 = -2 * t3 + 3 * t2,
                h11 = t3 - t2;
-  *df = ((6 * t2 - 6 * t) * f0 + (3 * t2 - 4 * t + 1) * w * m0 + (-6 * t2 + 6 * t) * f1 +
-         (3 * t2 - 2 * t) * w * m1) / w;
-  return h00 * f0 + h10 * w * m0 + h01 * f1 + h11 * w * m1;
+  *df = ((6 * t2 - 6 * t) * f0 + (3 * t2 - 4 * t + 1) * h * m0 + (-6 * t2 + 6 * t) * f1 +
+         (3 * t2 - 2 * t) * h * m1) / h;
+  return h00 * f0 + h10 * h * m0 + h01 * f1 + h11 * h * m1;
 }
 
 double co_muscle_fv_curve(int curve, double v, double a, double *dfv, double *dfa) {
