@@ -473,7 +473,8 @@ def _check_certificate(d, name) -> None:
 
 def _check_start(d, name, n, lower, upper) -> None:
     """One start's end point of method "converge" (chainopt.optimize.StartEnd.as_dict)."""
-    need_keys(d, name, ("x", "mean_crank_power", "certificate", "seed", "nfev", "message"))
+    need_keys(d, name, ("x", "mean_crank_power", "certificate", "seed", "nfev", "message"),
+              ("anchor", "path_power"))
     if n is not None:
         _check_point(need_array(d["x"], f"{name}.x", (n,)), f"{name}.x", lower, upper)
     need_real(d["mean_crank_power"], f"{name}.mean_crank_power", nan=True)
@@ -481,6 +482,10 @@ def _check_start(d, name, n, lower, upper) -> None:
     need_int(d["seed"], f"{name}.seed", lo=0)
     need_int(d["nfev"], f"{name}.nfev", lo=0)
     need_str(d["message"], f"{name}.message")
+    if "anchor" in d:
+        need_int(d["anchor"], f"{name}.anchor", lo=0)
+    if "path_power" in d:
+        need_real(d["path_power"], f"{name}.path_power", nan=True)
 
 
 def check_run_entry(entry, *, n=None, lower=None, upper=None, method=None,

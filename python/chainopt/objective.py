@@ -460,6 +460,41 @@ def verify_power(obj: "Objective", x) -> float:
     return float(p[0])
 
 
+#: the periodic power of method "converge"'s start ends (:func:`periodic_power`): both legs
+#: integrated, each from the paper's initial state, for this many revolutions at CVODE rtol =
+#: atol PERIODIC_RTOL, the last one analysed.  Measured on docs/reproduce's former 120-rpm
+#: ellipse optimum (ratio 2.23), whose left leg settles slowly from its initial state: 1055.6,
+#: 1068.2, 1073.9, 1073.7 and 1073.6 W after 4, 6, 8, 10 and 14 revolutions (rtol 1e-7); 10
+#: is within 1e-4 of 14 there, and 4 to 14 agree within 2e-6 on motions that settle
+PERIODIC_CYCLES = 10
+PERIODIC_RTOL = 1e-7
+
+
+def periodic_power(obj: "Objective", x, cycles: int = PERIODIC_CYCLES,
+                   rtol: float = PERIODIC_RTOL) -> float:
+    """Mean crank power of design ``x`` on an independent path: both legs integrated (no
+    symmetry assumed), ``cycles`` revolutions at rtol = atol ``rtol``, the last analysed (nan
+    if the simulation fails).  What a start of method "converge" is judged by: a motion that
+    settles slowly from its initial state scores its settled power, whatever path its gradient
+    stage used.  Raises :class:`chainopt.AccuracyError` when the energy balance does not close
+    to :data:`ENERGY_RESIDUAL_MAX`."""
+    space = obj.space
+    rings = (obj._shared_ring if obj._shared_ring is not None
+             else np.array([space.ring_params(x)]))
+    p, st, resid = _core.simulate_batch(obj.rider.core, rings,
+                                        np.array([space.exc_vector(x)]), obj.cadence_rpm,
+                                        threads=1, cycles=int(cycles), one_leg=0,
+                                        mode=obj.mode, rtol=rtol, atol=rtol, residual=True)
+    if st[0] != 0:
+        return math.nan
+    if not resid[0] <= ENERGY_RESIDUAL_MAX:
+        raise AccuracyError(f"the periodic check ({cycles} revolutions, rtol = {rtol:g}) gives "
+                            f"{float(p[0]):.2f} W, but its energy balance closes only to "
+                            f"{resid[0]:.2e} of the crank work (ENERGY_RESIDUAL_MAX = "
+                            f"{ENERGY_RESIDUAL_MAX:g}): the result cannot be trusted")
+    return float(p[0])
+
+
 #: a variable within this fraction of its range from a bound is at that bound (certificates)
 BOUND_TOL = 1e-6
 

@@ -72,8 +72,8 @@ from .rider import Rider
 from .objective import (CONVERGE_RTOL, DEFAULT_RTOL, FAILED, GRADIENT_MAX_STEPS,  # noqa: F401
                         GRADIENT_RTOL, RATIO_TOL, _INTERRUPTED, Objective, _BudgetSpent,
                         _gradient, _guarded, _Interrupted, _sigint_stops, _stop_message,
-                        check_cycles, gradient, path_kwargs, projected_gradient,
-                        verify_power)
+                        check_cycles, gradient, path_kwargs, periodic_power,
+                        projected_gradient, verify_power)
 from ._progress import Bar, interactive
 from ._nlopt import (MULTISTART, NLOPT_GLOBAL, NLOPT_GRADIENT, NLOPT_LOCAL,  # noqa: F401
                      _multistart, _nlopt_grad_run, _nlopt_run, ratio_constraint)
@@ -211,8 +211,10 @@ class Certificate:
 @dataclass(frozen=True)
 class StartEnd:
     """Where one start of a multi-start method ended: its design vector ``x``, its power
-    ``mean_crank_power`` [W] (re-simulated as :attr:`OptResult.mean_crank_power` is), its
-    ``certificate``, its ``seed``, the evaluations it used (``nfev``) and a ``message``."""
+    ``mean_crank_power`` [W] (method "converge": the periodic power, :func:`periodic_power`),
+    its ``certificate``, its ``seed``, the evaluations it used (``nfev``), a ``message``, the
+    start point it began at or around (``anchor``: index of the rows of :func:`optimize`'s
+    ``x0``) and the gradient stage's own verified power (``path_power``, nan if none)."""
 
     x: np.ndarray
     mean_crank_power: float
@@ -220,17 +222,21 @@ class StartEnd:
     seed: int
     nfev: int
     message: str
+    anchor: int = 0
+    path_power: float = math.nan
 
     def as_dict(self) -> dict:
         return {"x": [float(v) for v in self.x], "mean_crank_power": self.mean_crank_power,
                 "certificate": self.certificate.as_dict(), "seed": self.seed, "nfev": self.nfev,
-                "message": self.message}
+                "message": self.message, "anchor": self.anchor, "path_power": self.path_power}
 
     @classmethod
     def from_dict(cls, d: dict) -> "StartEnd":
+        pp = d.get("path_power")
         return cls(np.asarray(d["x"], float), float(d["mean_crank_power"]),
                    Certificate.from_dict(d["certificate"]), int(d["seed"]), int(d["nfev"]),
-                   str(d["message"]))
+                   str(d["message"]), int(d.get("anchor", 0)),
+                   math.nan if pp is None else float(pp))
 
 
 @dataclass(frozen=True)
@@ -615,13 +621,29 @@ def _converge_local(obj, xs, budget, cv, hist):
         return x, v, cert, msg
 
 
+def _start_anchor(k, ends, n_anchors, K) -> int:
+    """The anchor (row of optimize's x0) of start ``k`` of method "converge": the first
+    ``n_anchors`` starts begin at their anchors, the rest of the first ``K`` go round them in
+    turn (perturbed), and a further start, run because too few agreed, goes around the anchor
+    of the best start so far -- where more agreeing starts are to be found."""
+    if k < K or not ends:
+        return k % n_anchors
+    best = max((e for e in ends if math.isfinite(e.mean_crank_power)),
+               key=lambda e: e.mean_crank_power, default=None)
+    return 0 if best is None else best.anchor
+
+
 def _converge(obj, space, x0, max_evals, seed, chains, sa_options, bar, cv, free_tol, hist,
               ckpt=None):
     """Method "converge" (:data:`CONVERGE`): the starts one after another; returns (StartEnd
-    list, best first; message).  With a checkpoint, each finished start is saved (with the
-    objective's counters and the history), and a resumed run continues with the next start;
-    the start in progress when a run was killed is run again from its beginning."""
-    K, M = cv["starts"], cv["max_starts"]
+    list, best first; message).  ``x0``: the anchors, an array (a, n) (:func:`_start_anchor`).
+    Each start's end is judged by its periodic power (:func:`periodic_power`).  With a
+    checkpoint, each finished start is saved (with the objective's counters and the history),
+    and a resumed run continues with the next start; the start in progress when a run was
+    killed is run again from its beginning."""
+    anchors = np.atleast_2d(np.asarray(x0, float))
+    A = len(anchors)
+    K, M = max(cv["starts"], A), max(cv["max_starts"], A)
     ends = []
     if ckpt is not None:
         st = ckpt.entry.get("converge")
@@ -646,14 +668,17 @@ def _converge(obj, space, x0, max_evals, seed, chains, sa_options, bar, cv, free
         obj.rtol, obj.atol = free_tol
         obj.best = (-math.inf, None)
         obj.reject_infeasible = True
-        # start 0 from x0, the others from x0 + N(0, spread x range) (clipped; x0 if that is
-        # beyond max_ratio), so that the starts differ even when annealing gets few evaluations
-        xs = x0
-        if perturb[k] is not None:
-            xs = np.clip(x0 + perturb[k] * (space.upper - space.lower), space.lower,
+        # start k < A from anchor k, the others from an anchor + N(0, spread x range)
+        # (clipped; the anchor itself if that is beyond max_ratio), so that the starts differ
+        # even when annealing gets few evaluations
+        a = _start_anchor(k, ends, A, K)
+        xa = anchors[a]
+        xs = xa
+        if k >= A:
+            xs = np.clip(xa + perturb[k] * (space.upper - space.lower), space.lower,
                          space.upper)
             if not obj.feasible(xs):
-                xs = x0
+                xs = xa
         gmsg = ""
         if cv["global"] == "sa" and per >= 4:
             gb = max(2, int(round(per * cv["global_share"])))
@@ -666,7 +691,7 @@ def _converge(obj, space, x0, max_evals, seed, chains, sa_options, bar, cv, free
             if obj.best[1] is not None:
                 v = obj.best[0]
                 ends.append(StartEnd(obj.best[1].copy(), v, Certificate(rtol=obj.rtol),
-                                     seed + k, obj.nfev - n0, gmsg + _INTERRUPTED))
+                                     seed + k, obj.nfev - n0, gmsg + _INTERRUPTED, a))
             break
         obj.rtol = obj.atol = cv["rtol"]
         obj.best = (-math.inf, None)
@@ -677,11 +702,10 @@ def _converge(obj, space, x0, max_evals, seed, chains, sa_options, bar, cv, free
             # a perturbed start that does not simulate (the leg cannot follow, or the motion
             # is not periodic) is drawn again, up to START_REDRAWS times (seeded by the start)
             redraw = np.random.default_rng([seed, k])
-            for _ in range(START_REDRAWS if perturb[k] is not None and
-                           cv["global"] == "perturb" else 0):
+            for _ in range(START_REDRAWS if k >= A and cv["global"] == "perturb" else 0):
                 if out is not None or per - (obj.nfev - n0) < 2 or obj.interrupt:
                     break
-                xs = np.clip(x0 + redraw.normal(0.0, cv["spread"], space.n)
+                xs = np.clip(xa + redraw.normal(0.0, cv["spread"], space.n)
                              * (space.upper - space.lower), space.lower, space.upper)
                 if obj.feasible(xs):
                     out = _converge_local(obj, xs, per - (obj.nfev - n0), cv, hist)
@@ -697,11 +721,27 @@ def _converge(obj, space, x0, max_evals, seed, chains, sa_options, bar, cv, free
         if out is None:
             ends.append(StartEnd(np.asarray(xs, float), math.nan,
                                  Certificate(rtol=obj.rtol), seed + k, obj.nfev - n0,
-                                 gmsg + f"{cv['local']}: the start point failed"))
+                                 gmsg + f"{cv['local']}: the start point failed", a))
         else:
             x, v, cert, m = out
-            ends.append(StartEnd(np.asarray(x, float), pv if math.isfinite(pv) else v, cert,
-                                 seed + k, obj.nfev - n0, gmsg + f"{cv['local']}: {m}"))
+            # judged by the periodic power (both legs, PERIODIC_CYCLES revolutions): the
+            # gradient stage's path can stop before a slowly settling motion has settled
+            # (docs/reproduce's former 120-rpm ellipse optimum: 1.7 % on the paper's 4
+            # revolutions of both legs)
+            try:
+                per_p = periodic_power(obj, x)
+            except AccuracyError:
+                per_p = math.nan
+            pp = pv if math.isfinite(pv) else v
+            m = f"{cv['local']}: {m}"
+            if not math.isfinite(per_p):
+                m += "; the periodic check failed, the gradient path's power stands"
+                per_p = pp
+            elif abs(per_p / pp - 1.0) > AGREE_TOL:
+                m += (f"; periodic power {per_p:.2f} W against {pp:.2f} W on the gradient "
+                      f"stage's path: the motion settles slowly")
+            ends.append(StartEnd(np.asarray(x, float), per_p, cert, seed + k, obj.nfev - n0,
+                                 gmsg + m, a, pp))
         if ckpt is not None and not obj.interrupt:
             ckpt.entry["converge"] = {"starts": [e.as_dict() for e in ends],
                                       "objective": obj.state(), "ngrad": obj.ngrad,
@@ -734,7 +774,11 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free",
     :class:`Chainring` of either kind (e.g. ``chainopt.rings.get("q-ring-ocp3")``); a fixed
     general (Fourier) ring needs ``mode="chainline"``.  ``method``: see :data:`METHODS`.
     ``max_evals``: evaluation budget.
-    ``x0``: start design vector (default: the default excitation on the circular ring).
+    ``x0``: start design vector (default: the default excitation on the circular ring; method
+    ``"converge"``: :meth:`DesignSpace.effort_start`).  Method ``"converge"`` also takes
+    several (an array, one per row): its first starts begin at each, the others around them
+    in turn, and a start added because too few agreed goes around the best start's
+    (``StartEnd.anchor`` says which).
     ``chains``: independent SA chains run in lockstep, evaluated in one batch call (default 2;
     the result does not depend on ``threads``).
     ``rtol``/``atol``: CVODE tolerances of each evaluation (default :data:`DEFAULT_RTOL` =
@@ -890,6 +934,10 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free",
                          "or LD_MMA), not LD_LBFGS")
     if x0 is None:
         x0 = space.effort_start() if m == "converge" else space.circle_start()
+    elif m == "converge" and np.ndim(x0) == 2:
+        x0 = np.array([space.check(r, f"x0[{i}]") for i, r in enumerate(x0)])
+        if not len(x0):
+            raise ValueError("x0 must hold at least one start point")
     else:
         x0 = space.check(x0, "x0")
     if sa_options and sa_options.get("vm") is not None and \
@@ -901,9 +949,11 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free",
                     cycles=cycles, max_ratio=max_ratio)
     if only_grad:
         _use_gradient_path(obj)
-    if x0 is not None and not obj.feasible(x0):
-        raise ValueError(f"x0's ring has ratio {space.ring_ratio(x0):.4g}, beyond max_ratio = "
-                         f"{max_ratio:g}")
+    for i, xi in enumerate(np.atleast_2d(x0)):
+        if not obj.feasible(xi):
+            name = "x0" if np.ndim(x0) == 1 else f"x0[{i}]"
+            raise ValueError(f"{name}'s ring has ratio {space.ring_ratio(xi):.4g}, beyond "
+                             f"max_ratio = {max_ratio:g}")
     ckpt = None
     try:
         if checkpoint is not None:

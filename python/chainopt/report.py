@@ -270,13 +270,18 @@ def _certificate_lines(label: str, r) -> list:
              f"{c.summary()}"]
     lines += [f"  - on bounds: {n}" for n in r.bound_summary()]
     if r.starts:
-        lines += ["", "  | start (seed) | W | ratio | orientation deg | projected gradient | "
-                  "last gain | evaluations | end |", "  | --- | --- | --- | --- | --- | --- | --- "
-                  "| --- |"]
+        names = study.RING_ANCHORS.get(r.space.ring if isinstance(r.space.ring, str)
+                                       else "circular", ())
+        lines += ["", "  | start (seed) | from | W | ratio | orientation deg | projected "
+                  "gradient | last gain | evaluations | end |",
+                  "  | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
         for e in r.starts:
             ring = r.space.decode_ring(np.clip(e.x, r.space.lower, r.space.upper))
             ec = e.certificate
-            lines.append(f"  | {e.seed} | {e.mean_crank_power:.2f} | {ring.ratio:.3f} | "
+            frm = names[e.anchor] if e.anchor < len(names) else f"anchor {e.anchor}"
+            if e.seed - r.seed != e.anchor:  # start k (seed + k) < anchors: at anchor k
+                frm += ", perturbed"
+            lines.append(f"  | {e.seed} | {frm} | {e.mean_crank_power:.2f} | {ring.ratio:.3f} | "
                          f"{_ori(ring)} | {ec.projected_gradient:.1e} | {ec.last_gain:.1e} | "
                          f"{e.nfev} | {e.message} |")
         lines.append("")

@@ -102,9 +102,12 @@ def ring_dict(ring: Chainring) -> dict:
 
 
 def start_dict(r: OptResult, e: StartEnd) -> dict:
-    """JSON-ready end point of one start of ``r``: power [W], ring (ratio, orientation),
-    certificate, seed, evaluations, message."""
-    return {"mean_crank_power_W": e.mean_crank_power, "seed": e.seed, "nfev": e.nfev,
+    """JSON-ready end point of one start of ``r``: power [W] (method "converge": periodic),
+    the gradient stage's own power, ring (ratio, orientation), certificate, anchor, seed,
+    evaluations, message."""
+    return {"mean_crank_power_W": e.mean_crank_power,
+            "path_power_W": None if math.isnan(e.path_power) else e.path_power,
+            "anchor": e.anchor, "seed": e.seed, "nfev": e.nfev,
             "ring": ring_dict(r.space.decode_ring(np.clip(e.x, r.space.lower, r.space.upper))),
             "certificate": e.certificate.as_dict(), "message": e.message}
 
@@ -304,6 +307,13 @@ def _check_out_folder(out) -> None:
                               f"not writable")
 
 
+#: the anchors of :func:`optimal_ring`'s optimizations with method "converge", by ring
+#: (``StartEnd.anchor`` indexes them): where each one's starts begin or are perturbed around
+RING_ANCHORS = {"circular": ("full effort",),
+                "ellipse": ("circular optimum", "full effort"),
+                "free": ("circular optimum", "full effort", "ellipse optimum")}
+
+
 def optimal_ring(rider: Rider | None = None, cadence_rpm: float = 90.0, *,
                  method: str = DEFAULT_METHOD, max_evals: int = QUICK_BUDGET, seed: int = 0,
                  out: str | None = None, progress: bool | None = None, ellipse: bool = False,
@@ -312,9 +322,10 @@ def optimal_ring(rider: Rider | None = None, cadence_rpm: float = 90.0, *,
     one cadence, ``max_evals`` evaluations per optimization; figures and ``result.json`` in
     ``out`` when given.  ``max_ratio`` limits the optimized rings' ratio.
 
-    Method ``"converge"`` (the default): the circular optimum, then each optimized ring from
-    its excitation on the circle (so it starts where the circular arm ended); each optimization
-    carries its certificate.  Other methods (e.g. the paper's ``"sa"``): a first circular
+    Method ``"converge"`` (the default): the circular optimum, then the ellipse and the free
+    ring, each with several anchors for its starts (the circular optimum's excitation on the
+    circle, the full-effort start, and for the free ring the ellipse optimum); each
+    optimization carries its certificate.  Other methods (e.g. the paper's ``"sa"``): a first circular
     optimum, then from it a circular and a free-ring arm with the same further budget each, as
     the paper's comparison."""
     rider = _rider_arg(rider)
@@ -345,8 +356,20 @@ def optimal_ring(rider: Rider | None = None, cadence_rpm: float = 90.0, *,
             circ = first
     base = circ if converge else first
     arms = {}
-    for kind in ("free",) + (("ellipse",) if ellipse else ()):
-        x0 = DesignSpace(kind).encode(base.excitation, Chainring.circular())
+    for kind in (("ellipse",) if ellipse else ()) + ("free",):
+        space = DesignSpace(kind)
+        x0 = space.encode(base.excitation, Chainring.circular())
+        if converge:
+            # several anchors: the circular optimum's excitation on the circle, the full-effort
+            # start (default rider at 120 rpm: from the former the ellipse ended at ratio 2.23,
+            # 1073.8 W, a slowly settling motion; from the latter at ratio 1.64, 1085.2 W,
+            # docs/model_sensitivity) and for the free ring the ellipse optimum, so that the
+            # free ring (a superset) cannot end below the ellipse
+            x0 = [x0, space.effort_start()]  # RING_ANCHORS
+            if kind == "free" and arms.get("ellipse") is not None:
+                e = arms["ellipse"]
+                x0.append(space.encode(e.excitation, e.ring))
+            x0 = np.array(x0)
         arms[kind] = optimize(rider, cadence_rpm, ring=kind, method=method,
                               max_evals=max_evals, seed=seed + 1, x0=x0, progress=progress,
                               **ring_kw, **kw)
