@@ -358,3 +358,116 @@ def test_certifying_line_search_stays_within_the_ratio_limit(rider, monkeypatch)
     for xx in seen:
         assert space.ring_ratio(xx) <= 1.2 * (1 + 1e-6)
         assert not np.array_equal(xx, x)
+
+
+# ------------------------------------------------------------------------------ anchors
+def test_start_anchor_goes_round_then_follows_the_best():
+    from chainopt.optimize import Certificate, StartEnd, _start_anchor
+
+    def end(p, a):
+        return StartEnd(np.zeros(3), p, Certificate(), 0, 1, "", a)
+
+    # the first K starts go round the anchors in turn ...
+    assert [_start_anchor(k, [], 3, 6) for k in range(6)] == [0, 1, 2, 0, 1, 2]
+    # ... a further one goes around the best start's anchor (failed starts do not count)
+    ends = [end(900.0, 0), end(950.0, 1), end(math.nan, 2), end(940.0, 2)]
+    assert _start_anchor(6, ends, 3, 6) == 1
+    assert _start_anchor(6, [end(math.nan, 2)], 3, 6) == 0
+    # one anchor: every start around it, as before anchors existed
+    one = [end(900.0, 0), end(950.0, 0)]
+    assert {_start_anchor(k, one, 1, 6) for k in range(12)} == {0}
+
+
+def test_converge_starts_at_each_anchor(rider):
+    """x0 with one row per anchor: start k < anchors begins at anchor k (a start that cannot
+    move ends there), the further ones around them; every start says its anchor."""
+    space = DesignSpace("ellipse")
+    a0, a1 = space.circle_start(), space.effort_start()
+    cv = {"starts": 3, "max_starts": 3, "round_evals": 2, "rtol": 1e-5}
+    r = chainopt.optimize(rider, 90, ring="ellipse", x0=np.array([a0, a1]), max_evals=9,
+                          cycles=1, threads=2, progress=False, cv_options=cv)
+    by_seed = {e.seed: e for e in r.starts}
+    assert sorted(by_seed) == [0, 1, 2]
+    assert [by_seed[k].anchor for k in range(3)] == [0, 1, 0]
+    # a fixed count of revolutions asked for: the starts are judged on that path
+    assert all(e.mean_crank_power == e.path_power for e in r.starts
+               if math.isfinite(e.mean_crank_power))
+    # the anchors are checked row by row
+    bad = a1.copy()
+    bad[0] = space.upper[0] + 1.0
+    with pytest.raises(ValueError, match=r"x0\[1\]"):
+        chainopt.optimize(rider, 90, ring="ellipse", x0=np.array([a0, bad]), max_evals=3,
+                          cycles=1, progress=False, cv_options=cv)
+    far = a0.copy()
+    far[N_EXC:] = (1.5, 1.0, 95.0)
+    with pytest.raises(ValueError, match=r"x0\[1\]'s ring has ratio"):
+        chainopt.optimize(rider, 90, ring="ellipse", x0=np.array([a0, far]), max_evals=3,
+                          cycles=1, progress=False, cv_options=cv, max_ratio=1.2)
+
+
+def test_periodic_power_is_both_legs_over_ten_revolutions(rider):
+    """The independent check of method "converge" is simulate's power with both legs, 10
+    revolutions, rtol 1e-7 (same integration: equal to rounding)."""
+    from chainopt.objective import PERIODIC_CYCLES, PERIODIC_RTOL, periodic_power
+
+    space = DesignSpace("ellipse")
+    x = space.effort_start()
+    x[N_EXC:] = (1.3, 1.0, 100.0)
+    obj = Objective(rider, 90, space)
+    exc, ring = space.decode(x)
+    ref = chainopt.simulate(rider, ring, exc, 90, cycles=PERIODIC_CYCLES, legs="both",
+                            rtol=PERIODIC_RTOL, atol=PERIODIC_RTOL, record=False)
+    assert periodic_power(obj, x) == pytest.approx(ref.mean_crank_power, rel=1e-12)
+
+
+def test_converge_judges_starts_by_the_periodic_power(rider, monkeypatch):
+    """On the default path a start's power is its periodic power, the gradient path's kept
+    beside it; a start whose two differ by more than AGREE_TOL says it settles slowly."""
+    import sys
+
+    O = sys.modules["chainopt.optimize"]
+    real = O.periodic_power
+    calls = []
+
+    def low(obj, x, *a, **k):
+        calls.append(1)
+        return real(obj, x, *a, **k) * (0.99 if len(calls) == 1 else 1.0)
+
+    monkeypatch.setattr(O, "periodic_power", low)
+    cv = {"starts": 2, "max_starts": 2, "round_evals": 2, "rtol": 1e-5}
+    r = chainopt.optimize(rider, 90, ring="circular", max_evals=6, threads=2, progress=False,
+                          cv_options=cv)
+    assert len(calls) == sum(1 for e in r.starts if math.isfinite(e.path_power))
+    first = next(e for e in r.starts if e.seed == 0)
+    assert math.isfinite(first.path_power)
+    assert first.mean_crank_power == pytest.approx(0.99 * real(
+        Objective(rider, 90, DesignSpace("circular")), first.x), rel=1e-12)
+    assert "settles slowly" in first.message
+    assert r.mean_crank_power == max(e.mean_crank_power for e in r.starts)
+
+
+def test_optimal_ring_anchors_its_ring_arms(rider, monkeypatch):
+    """optimal_ring (method "converge"): the circle from full effort; the ellipse from the
+    circular optimum's excitation and from full effort; the free ring also from the ellipse
+    optimum (RING_ANCHORS)."""
+    seen = {}
+    real = study.optimize
+
+    def spy(rider_, cad, ring="free", **kw):
+        seen[ring] = kw.get("x0")
+        return real(rider_, cad, ring=ring, **kw)
+
+    monkeypatch.setattr(study, "optimize", spy)
+    cv = {"starts": 1, "max_starts": 1, "round_evals": 2, "rtol": 1e-5}
+    st = study.optimal_ring(rider, 90, max_evals=3, ellipse=True, cycles=1, threads=2,
+                            progress=False, cv_options=cv)
+    assert seen["circular"] is None
+    for ring in ("ellipse", "free"):
+        assert len(seen[ring]) == len(study.RING_ANCHORS[ring])
+        space = DesignSpace(ring)
+        np.testing.assert_array_equal(seen[ring][0], space.encode(st.circular.excitation))
+        np.testing.assert_array_equal(seen[ring][1], space.effort_start())
+    np.testing.assert_array_equal(seen["free"][2], DesignSpace("free").encode(
+        st.ellipse.excitation, st.ellipse.ring))
+    # every anchor gets a start, however few starts are asked for
+    assert sorted(e.anchor for e in st.free.starts) == [0, 1, 2]

@@ -77,12 +77,53 @@ def test_ratio_limit_study_holds_its_limits(rider, tmp_path):
     for lim, ratio in zip(d["limits"], d["ratio"]):
         assert ratio <= lim * (1 + 1e-6)
     saved = json.load(open(ck))
-    assert len(saved["points"]) == 3
+    # the upward chain's three points and the downward chain's one (1.1 from 1.25's optimum;
+    # without an unconstrained optimum given, the largest limit has none)
+    assert sorted(saved["points"]) == ["90:1", "90:1.1", "90:1.1:down", "90:1.25"]
     # every limit starts from the previous one's optimum: the power cannot fall by more than
     # the integration error of the values compared (rtol 1e-7 and 1e-8: measured 3.0e-6 and
     # 1.3e-7 against 1e-10 for a 1.3 ellipse at 90 rpm); 1e-4 is more than 10x that
     P = np.array(d["power_W"])
     assert np.all(np.diff(P) >= -1e-4 * P[:-1])
+
+
+def test_shrink_ratio_keeps_shape_and_rotation():
+    from chainopt.chainring import Chainring
+
+    r = Chainring.superellipse(1.8, 1.0, 1.4, 1.2, 20.0)
+    s = study.shrink_ratio(r, 1.3)
+    assert s.ratio <= 1.3 and s.ratio == pytest.approx(1.3, rel=1e-9)
+    assert (s.n1, s.n2) == (r.n1, r.n2) and s.phi == pytest.approx(r.phi, rel=1e-12)
+    assert study.shrink_ratio(r, 2.0) is r
+
+
+def test_ratio_limit_study_runs_down_from_the_unconstrained_optimum(rider, monkeypatch):
+    """Given a RingStudy, the downward chain starts at the largest limit from its ellipse
+    optimum (its ring shrunk to the limit); a downward point that ends higher replaces the
+    upward one, and every limit keeps at least the power of a smaller one."""
+    st = study.optimal_ring(rider, 90, max_evals=3, ellipse=True, cycles=1, threads=2,
+                            progress=False, cv_options={"starts": 1, "max_starts": 1,
+                                                        "round_evals": 2, "rtol": 1e-5})
+    calls = []
+    real = study._first_warm_point
+
+    def spy(rider_, cad, ring, starts, **kw):
+        calls.append((ring.ratio, kw.get("max_ratio")))
+        p = real(rider_, cad, ring, starts, **kw)
+        if kw.get("max_ratio") == 1.1 and len(calls) > 3:
+            p = dict(p, power_W=p["power_W"] + 1000.0)  # the downward point wins at 1.1
+        return p
+
+    monkeypatch.setattr(study, "_first_warm_point", spy)
+    R = study.ratio_limit_study(rider, (90,), limits=(1.0, 1.1, 1.25), start={90: st},
+                                max_evals=3, progress=False)
+    # up: 1, 1.1, 1.25; down: 1.25 from the optimum, 1.1 from 1.25's
+    assert [c[1] for c in calls] == [None, 1.1, 1.25, 1.25, 1.1]
+    assert calls[3][0] <= 1.25 * (1 + 1e-9)
+    d = R["cadences"][90.0]
+    assert d["points"][1].get("from_above")
+    # 1.25 carries the (better) 1.1 point where its own runs ended lower
+    assert d["power_W"][2] >= d["power_W"][1]
 
 
 def test_studies_reject_bad_arguments(rider):

@@ -211,7 +211,8 @@ class Certificate:
 @dataclass(frozen=True)
 class StartEnd:
     """Where one start of a multi-start method ended: its design vector ``x``, its power
-    ``mean_crank_power`` [W] (method "converge": the periodic power, :func:`periodic_power`),
+    ``mean_crank_power`` [W] (method "converge" on the default path: the periodic power,
+    :func:`periodic_power`),
     its ``certificate``, its ``seed``, the evaluations it used (``nfev``), a ``message``, the
     start point it began at or around (``anchor``: index of the rows of :func:`optimize`'s
     ``x0``) and the gradient stage's own verified power (``path_power``, nan if none)."""
@@ -637,7 +638,8 @@ def _converge(obj, space, x0, max_evals, seed, chains, sa_options, bar, cv, free
               ckpt=None):
     """Method "converge" (:data:`CONVERGE`): the starts one after another; returns (StartEnd
     list, best first; message).  ``x0``: the anchors, an array (a, n) (:func:`_start_anchor`).
-    Each start's end is judged by its periodic power (:func:`periodic_power`).  With a
+    On the default path (``cycles="steady"``) each start's end is judged by its periodic power
+    (:func:`periodic_power`), else on the objective's own path.  With a
     checkpoint, each finished start is saved (with the objective's counters and the history),
     and a resumed run continues with the next start; the start in progress when a run was
     killed is run again from its beginning."""
@@ -724,15 +726,18 @@ def _converge(obj, space, x0, max_evals, seed, chains, sa_options, bar, cv, free
                                  gmsg + f"{cv['local']}: the start point failed", a))
         else:
             x, v, cert, m = out
-            # judged by the periodic power (both legs, PERIODIC_CYCLES revolutions): the
-            # gradient stage's path can stop before a slowly settling motion has settled
-            # (docs/reproduce's former 120-rpm ellipse optimum: 1.7 % on the paper's 4
-            # revolutions of both legs)
-            try:
-                per_p = periodic_power(obj, x)
-            except AccuracyError:
-                per_p = math.nan
+            # on the default path, judged by the periodic power (both legs, PERIODIC_CYCLES
+            # revolutions): the gradient stage's path can stop before a slowly settling motion
+            # has settled (docs/reproduce's former 120-rpm ellipse optimum: 1.7 % on the
+            # paper's 4 revolutions of both legs); a fixed count of revolutions asked for is
+            # the path the starts are judged on
             pp = pv if math.isfinite(pv) else v
+            per_p = pp
+            if steady:
+                try:
+                    per_p = periodic_power(obj, x)
+                except AccuracyError:
+                    per_p = math.nan
             m = f"{cv['local']}: {m}"
             if not math.isfinite(per_p):
                 m += "; the periodic check failed, the gradient path's power stands"

@@ -662,10 +662,12 @@ def write_ratio_limits(rs: dict, out: str) -> None:
     cads = sorted(rs["cadences"], key=float)
     lines = [f"# Gain against the largest allowed ratio ({rs['ring']})", "",
              "Optimal ring under `max_ratio`, excitation and ring optimized by gradient "
-             "convergence from the previous limit's optimum (`chainopt.study.ratio_limit_study`): "
-             "gain [%] over the circular optimum, with the ratio and major axis reached; `*`: "
-             "not certified, `=`: the previous limit's optimum stands (the run under this "
-             "limit ended lower).", "",
+             "convergence, each limit from the previous limit's optimum and, in a second chain "
+             "down from the unconstrained optimum, from the next larger limit's with its ring "
+             "shrunk to this limit (`chainopt.study.ratio_limit_study`; the higher of the two "
+             "stands): gain [%] over the circular optimum, with the ratio and major axis "
+             "reached; `v`: from the downward chain, `*`: not certified, `=`: a smaller "
+             "limit's optimum stands (the runs under this limit ended lower).", "",
              "| largest ratio | " + " | ".join(f"{float(c):g} rpm" for c in cads) + " |",
              "| --- |" + " --- |" * len(cads)]
     lims = rs["cadences"][cads[0]]["limits"]
@@ -676,7 +678,8 @@ def write_ratio_limits(rs: dict, out: str) -> None:
             g, r, o = d["gain_percent"][k], d["ratio"][k], d["orientation_deg"][k]
             pt = d["points"][k] if "points" in d else {}
             mark = ("=" if pt.get("carried") else
-                    "" if pt.get("converged", True) else "*")
+                    ("v" if pt.get("from_above") else "")
+                    + ("" if pt.get("converged", True) else "*"))
             if g is None or not np.isfinite(g):
                 cells.append("--")
             else:

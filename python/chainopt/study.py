@@ -664,6 +664,70 @@ def _base_excitation(rider, cadence_rpm, start, max_evals, progress, seed=0):
     return r.excitation, r.mean_crank_power
 
 
+def shrink_ratio(ring: Chainring, limit: float) -> Chainring:
+    """``ring`` (a superellipse) with its scale factors' ratio a/b drawn toward 1 until its
+    ratio Dmax/Dmin is at most ``limit`` (the ring itself if it is): the same exponents and
+    rotation, by bisection on the exponent t of (a/b)^t."""
+    if ring.ratio <= limit:
+        return ring
+    a, b, g = ring.a, ring.b, math.sqrt(ring.a * ring.b)
+    q = a / b
+
+    def at(t):
+        return Chainring.superellipse(g * q ** (t / 2), g * q ** (-t / 2), ring.n1, ring.n2,
+                                      math.degrees(ring.phi), ring.teeth, ring.pitch)
+
+    lo, hi = 0.0, 1.0
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if at(mid).ratio <= limit else (lo, mid)
+    return at(lo)
+
+
+def _ring_of(p) -> Chainring:
+    rd = p["ring"]
+    return Chainring.superellipse(rd["a_m"], rd["b_m"], rd["n1"], rd["n2"], rd["phi_deg"])
+
+
+def _downward_chain(rider, c, limits, rows, points, top, settings, checkpoint, **kw) -> None:
+    """The second chain of :func:`ratio_limit_study`, down from the largest limit: each limit
+    above 1 also from the next larger limit's optimum (at the largest, from ``top``, the
+    unconstrained optimum, when given), its ring shrunk to this limit (:func:`shrink_ratio`);
+    where that ends higher, it replaces the upward chain's point (``"from_above"``).  At 120
+    rpm the upward chain alone ended at +5.39 % (ratio 1.98) where the unconstrained ellipse
+    gains +7.38 % at ratio 1.64: continuation in the limit loses an optimum that appears
+    away from the previous one."""
+    ring = kw.pop("ring")
+    for i in range(len(limits) - 1, -1, -1):
+        lim = limits[i]
+        if lim <= 1.0:
+            break
+        if i == len(limits) - 1:
+            if top is None:
+                continue
+            exc, above = top.excitation, top.ring
+        else:
+            if rows[i + 1]["excitation"] is None:
+                continue
+            exc, above = Excitation.from_vector(rows[i + 1]["excitation"]), _ring_of(rows[i + 1])
+        k = f"{c:g}:{lim:g}:down"
+        if k not in points:
+            points[k] = _first_warm_point(rider, c, shrink_ratio(above, lim), [exc],
+                                          max_ratio=lim, kind=ring, **kw)
+            if checkpoint:
+                _atomic_json(checkpoint, {"settings": settings, "points": points})
+        p = points[k]
+        if math.isfinite(p["power_W"]) and not p["power_W"] <= rows[i]["power_W"]:
+            rows[i] = dict(p, from_above=True)
+    # a limit's optimum is within every larger limit: it stands where a larger one is lower
+    for i in range(1, len(rows)):
+        if math.isfinite(rows[i - 1]["power_W"]) and \
+                not rows[i]["power_W"] >= rows[i - 1]["power_W"]:
+            rows[i] = dict(rows[i - 1], carried=True,
+                           message=f"the previous limit's optimum stands (this limit's best "
+                                   f"ended at {rows[i]['power_W']:.2f} W)")
+
+
 def landscape(rider: Rider | None = None, cadence_rpm: float = 90.0, *,
               ratios=LANDSCAPE_RATIOS, orientations=LANDSCAPE_ORIENTATIONS, start=None,
               max_evals: int = 120, base_evals: int = 3000, rtol: float | None = None,
@@ -786,6 +850,9 @@ def ratio_limit_study(rider: Rider | None = None, cadences=(60.0, 90.0, 120.0), 
     Excitation, OptResult or RingStudy} or the default method's with ``base_evals``).
     Answers "what does a 1.1, 1.2 or 1.3 ring give me?".  The previous limit's optimum is
     within every larger limit: where a run ends lower, it stands (``carried`` in the point).
+    A second chain runs down from the largest limit (:func:`_downward_chain`; from the
+    unconstrained optimum when ``start`` gives a RingStudy), and each limit keeps the higher
+    of the two chains' points.
     ``checkpoint``: a JSON file saved after every point, resumed with the same settings.
     Returns {"cadences": {rpm: {"limits", "power_W", "gain_percent", "ratio",
     "orientation_deg", "points"}}, ...}."""
@@ -801,11 +868,18 @@ def ratio_limit_study(rider: Rider | None = None, cadences=(60.0, 90.0, 120.0), 
         raise TypeError(f"start must be a dict {{cadence: Excitation, OptResult or RingStudy}}, "
                         f"got {start!r}")
     t0 = time.perf_counter()
-    base = {c: _base_excitation(rider, c, start.get(c, start.get(int(c))), base_evals,
-                                progress) for c in cadences}
+    given = {c: start.get(c, start.get(int(c))) for c in cadences}
+    base = {c: _base_excitation(rider, c, given[c], base_evals, progress) for c in cadences}
+    # the unconstrained optimum of this ring, where a RingStudy gives it: the top of the
+    # downward chain
+    top = {c: (getattr(given[c], ring, None) if isinstance(given[c], RingStudy) else None)
+           for c in cadences}
     settings = {"cadences": cadences, "limits": limits, "ring": ring, "max_evals": max_evals,
                 "rtol": rtol, "start": {str(c): [float(v) for v in base[c][0].vector]
                                         for c in cadences}}
+    if any(t is not None for t in top.values()):
+        settings["top"] = {str(c): [float(v) for v in t.x] for c, t in top.items()
+                           if t is not None}
     points = _load_points(checkpoint, settings)
     out = {}
     for c in cadences:
@@ -840,6 +914,8 @@ def ratio_limit_study(rider: Rider | None = None, cadences=(60.0, 90.0, 120.0), 
             if p["ratio"] > 1.0 + 1e-9:
                 prev_ring = Chainring.superellipse(rd["a_m"], rd["b_m"], rd["n1"], rd["n2"],
                                                    rd["phi_deg"])
+        _downward_chain(rider, c, limits, rows, points, top[c], settings, checkpoint,
+                        ring=ring, max_evals=max_evals, rtol=rtol, progress=progress)
         p_circ = rows[0]["power_W"] if limits[0] <= 1.0 else base[c][1]
         P = np.array([r["power_W"] for r in rows])
         out[c] = {"limits": limits, "power_W": P.tolist(), "circular_W": p_circ,
