@@ -3,6 +3,7 @@ ratio_limit_study) on tiny budgets: the grid's layout, the circle computed once,
 the ratio limit held, resuming from the checkpoint, and their figures."""
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -169,3 +170,17 @@ def test_report_writers(land, tmp_path):
     md = (tmp_path / "ratio_limits.md").read_text()
     assert "+1.50 % (1.20, 95 deg)" in md and "q-ring" in md
     assert (tmp_path / "ratio_limits.png").stat().st_size > 10000
+
+
+def test_load_ring_study_reads_the_committed_studies(tmp_path):
+    root = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "docs",
+                        "reproduce", "checkpoints")
+    st = study.load_ring_study(os.path.join(root, "ring-90rpm-seed0.json"))
+    assert st.cadence_rpm == 90.0 and st.ellipse is not None
+    assert st.free.mean_crank_power > st.circular.mean_crank_power
+    with pytest.raises(chainopt.CheckpointError, match="cadence_rpm"):
+        study.load_ring_study(os.path.join(root, "ring-90rpm-seed0.json"), 60.0)
+    bad = tmp_path / "x.json"
+    bad.write_text("[1]")
+    with pytest.raises(chainopt.CheckpointError, match="JSON list"):
+        study.load_ring_study(str(bad))

@@ -192,6 +192,22 @@ def _load_study_checkpoint(path: str, cadence_rpm: float) -> RingStudy:
                      arms["ellipse"])
 
 
+def load_ring_study(path: str, cadence_rpm: float | None = None) -> RingStudy:
+    """The :class:`RingStudy` a study saved (``chainopt reproduce``'s
+    ``checkpoints/ring-<rpm>rpm-seed<k>.json``), of ``cadence_rpm`` if given (else the
+    file's); :class:`chainopt.CheckpointError` when the file cannot be used."""
+    if cadence_rpm is None:
+        try:
+            with open(path, encoding="utf-8") as fh:
+                d = json.load(fh)
+            cadence_rpm = d["cadence_rpm"] if isinstance(d, dict) else math.nan
+        except (OSError, ValueError, KeyError, RecursionError):
+            cadence_rpm = math.nan  # the full check below names what is wrong
+        if isinstance(cadence_rpm, bool) or not isinstance(cadence_rpm, (int, float)):
+            cadence_rpm = math.nan
+    return _load_study_checkpoint(path, float(cadence_rpm))
+
+
 def _checkpointed_study(rider, cadence_rpm, ckdir, tag, resume, **kw) -> RingStudy:
     """optimal_ring(...), or its saved result when ``resume`` and ``ckdir/tag.json`` exists
     (results are stored with every float's exact value, so a resumed study is identical)."""
