@@ -471,3 +471,45 @@ def test_optimal_ring_anchors_its_ring_arms(rider, monkeypatch):
         st.ellipse.excitation, st.ellipse.ring))
     # every anchor gets a start, however few starts are asked for
     assert sorted(e.anchor for e in st.free.starts) == [0, 1, 2]
+
+
+def test_optimal_ring_warm_from_adds_an_anchor_per_arm(rider, monkeypatch):
+    """warm_from (a continuation from another cadence's study): each arm gets that study's
+    optimum of the same arm as one more anchor, last."""
+    cv = {"starts": 1, "max_starts": 1, "round_evals": 2, "rtol": 1e-5}
+    kw = dict(max_evals=3, ellipse=True, cycles=1, threads=2, progress=False, cv_options=cv)
+    prev = study.optimal_ring(rider, 90, **kw)
+    seen = {}
+    real = study.optimize
+
+    def spy(rider_, cad, ring="free", **k):
+        seen[ring] = k.get("x0")
+        return real(rider_, cad, ring=ring, **k)
+
+    monkeypatch.setattr(study, "optimize", spy)
+    st = study.optimal_ring(rider, 100, warm_from=prev, **kw)
+    np.testing.assert_array_equal(seen["circular"][-1],
+                                  DesignSpace("circular").encode(prev.circular.excitation))
+    for ring in ("ellipse", "free"):
+        o = getattr(prev, ring)
+        assert len(seen[ring]) == len(study.RING_ANCHORS[ring]) + 1
+        np.testing.assert_array_equal(seen[ring][-1],
+                                      DesignSpace(ring).encode(o.excitation, o.ring))
+        names = study.anchor_names(ring)
+        assert names[len(seen[ring]) - 1] == study.WARM_ANCHOR
+    assert study.anchor_names("free", ellipse=False) == (
+        "circular optimum", "full effort", study.WARM_ANCHOR)
+    assert max(e.anchor for e in st.circular.starts) == 1
+    with pytest.raises(TypeError, match="warm_from"):
+        study.optimal_ring(rider, 90, warm_from="x", **kw)
+    with pytest.raises(ValueError, match="warm_from"):
+        study.optimal_ring(rider, 90, warm_from=prev, method="sa", max_evals=3)
+
+
+def test_reproduce_continues_outward_from_the_middle_cadence():
+    from chainopt.report import _continuation
+
+    assert _continuation([60.0, 90.0, 120.0]) == {90.0: None, 120.0: 90.0, 60.0: 90.0}
+    assert _continuation([120.0, 60.0, 75.0, 90.0]) == {75.0: None, 90.0: 75.0, 120.0: 90.0,
+                                                       60.0: 75.0}
+    assert _continuation([90.0]) == {90.0: None}

@@ -75,10 +75,7 @@ def write_report(rider: Rider, st: RingStudy, out: str) -> None:
                      f"{e.ring.ratio:.3f} | {_ori(e.ring)} | {st.circular.nfev} + {e.nfev} |")
     lines += ["", f"Method {st.free.method}, seed {st.free.seed}; wall time "
               f"{sum(o.wall_time for o in _arms(st)):.0f} s.", "", "## Certificates", ""]
-    for label, r in (("circular", st.circular), ("free ring", st.free),
-                     ("ellipse", st.ellipse)):
-        if r is not None:
-            lines += _certificate_lines(label, r)
+    lines += _study_certificates(st)
     lines.append("")
     note = convergence_note(st)
     if note:
@@ -87,10 +84,30 @@ def write_report(rider: Rider, st: RingStudy, out: str) -> None:
 
 
 def _reproduce_task(job: dict) -> str:
-    """One study of :func:`reproduce` in a worker process; returns its checkpoint's path."""
+    """One study of :func:`reproduce` in a worker process; returns its checkpoint's path.
+    ``job["after"]``: the tag of the study whose optima are its further anchors (read from
+    that study's checkpoint), or None."""
+    kw = dict(job["kw"])
+    if job.get("after"):
+        kw["warm_from"] = study._load_study_checkpoint(
+            os.path.join(job["ckdir"], f"{job['after'][0]}.json"), job["after"][1])
     _checkpointed_study(job["rider"], job["cadence_rpm"], job["ckdir"], job["tag"],
-                        job["resume"], **job["kw"])
+                        job["resume"], **kw)
     return os.path.join(job["ckdir"], f"{job['tag']}.json")
+
+
+def _continuation(cadences) -> dict:
+    """Which cadence each cadence's studies continue from (:func:`reproduce`): the middle one
+    of the sorted cadences (the lower middle for an even count) from none, every other from
+    its neighbour toward it; {cadence: cadence or None}."""
+    cs = sorted(cadences)
+    m = (len(cs) - 1) // 2
+    out = {cs[m]: None}
+    for i in range(m + 1, len(cs)):
+        out[cs[i]] = cs[i - 1]
+    for i in range(m - 1, -1, -1):
+        out[cs[i]] = cs[i + 1]
+    return out
 
 
 def reproduce(rider: Rider | None = None, cadences=(60.0, 90.0, 120.0), *,
@@ -135,38 +152,69 @@ def reproduce(rider: Rider | None = None, cadences=(60.0, 90.0, 120.0), *,
     t0 = time.perf_counter()
     common = dict(method=method, max_evals=max_evals, progress=progress, ellipse=ellipse, **kw)
     # seed by seed (every cadence, then the sensitivity after the first seed), so that a study
-    # stopped early already holds a complete one-seed study to resume from
-    tasks = []
+    # stopped early already holds a complete one-seed study to resume from.  With method
+    # "converge" the studies continue from each other (optimal_ring's warm_from): the middle
+    # cadence first, each other cadence from its neighbour toward it, the time-constant
+    # studies from the 90-rpm one.  At 120 rpm, from full effort alone, the circle's starts
+    # agreed on 1010.6 W and the ellipse's on 1073.7 W (ratio 2.23); from the 60- or 90-rpm
+    # circular optimum the circle reaches 1052.7 W.
+    converge = method.split(":")[0] == "converge"
+    after = _continuation(cadences) if converge else {}
+    tasks = []  # (kind, cadence or factor, rider, tag, seed, tag of the study it continues)
     for k in range(seeds):
+        s = seed + 100 * k
+        tag = {c: f"ring-{c:g}rpm-seed{s}" for c in cadences}
         for cad in cadences:
-            tasks.append(("ring", cad, rider, f"ring-{cad:g}rpm-seed{seed + 100 * k}",
-                          seed + 100 * k))
+            prev = after.get(cad)
+            tasks.append(("ring", cad, rider, tag[cad], s,
+                          None if prev is None else (tag[prev], prev)))
         if k == 0:
             for f in sorted(set(sensitivity) - {1.0}):
                 r = rider.with_(tau_act=rider.tau_act * f, tau_deact=rider.tau_deact * f)
-                tasks.append(("tau", f, r, f"tau{f:g}-90rpm-seed{seed}", seed))
-    workers = min(len(tasks), os.cpu_count() or 1) if workers is None else V.integer(
-        "workers", workers, lo=1)
+                tasks.append(("tau", f, r, f"tau{f:g}-90rpm-seed{seed}", seed,
+                              (tag[90.0], 90.0) if converge and 90.0 in tag else None))
+    # waves: a study runs once the study it continues from has finished
+    done_tags, waves, left = set(), [], list(tasks)
+    while left:
+        wave = [t for t in left if t[5] is None or t[5][0] in done_tags]
+        waves.append(wave)
+        done_tags |= {t[3] for t in wave}
+        left = [t for t in left if t not in wave]
+    workers = min(max(map(len, waves)), os.cpu_count() or 1) if workers is None else \
+        V.integer("workers", workers, lo=1)
+    results_by_tag = {}
     if workers > 1 and len(tasks) > 1:
         # one study per process: each is deterministic, so the numbers do not depend on how
         # the studies are spread over the workers; the parent reads each from its checkpoint
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
-        from .parallel import map_study
+        from .parallel import _Bar, map_study
 
-        jobs = [{"rider": t[2], "cadence_rpm": 90.0 if t[0] == "tau" else t[1],
-                 "ckdir": ckdir, "tag": t[3], "resume": resume,
-                 "kw": dict(common, seed=t[4], progress=False)} for t in tasks]
+        prog = True if progress is None else progress
+        bar = _Bar(len(tasks)) if prog is True else (prog if callable(prog) else None)
+        ndone = 0
         with ProcessPoolExecutor(workers,
                                  mp_context=multiprocessing.get_context("spawn")) as ex:
-            done = map_study(_reproduce_task, jobs, executor=ex,
-                             progress=True if progress is None else progress)
-        results_ = [study._load_study_checkpoint(path, j["cadence_rpm"])
-                    for path, j in zip(done, jobs)]
+            for wave in waves:
+                jobs = [{"rider": t[2], "cadence_rpm": 90.0 if t[0] == "tau" else t[1],
+                         "ckdir": ckdir, "tag": t[3], "resume": resume, "after": t[5],
+                         "kw": dict(common, seed=t[4], progress=False)} for t in wave]
+                done = map_study(_reproduce_task, jobs, executor=ex,
+                                 progress=None if bar is None else
+                                 (lambda i, n, base=ndone: bar(base + i, len(tasks))))
+                ndone += len(wave)
+                for path, j in zip(done, jobs):
+                    results_by_tag[j["tag"]] = study._load_study_checkpoint(path,
+                                                                            j["cadence_rpm"])
     else:
-        results_ = [_checkpointed_study(t[2], 90.0 if t[0] == "tau" else t[1], ckdir, t[3],
-                                        resume, seed=t[4], **common) for t in tasks]
+        for wave in waves:
+            for t in wave:
+                warm = {} if t[5] is None else {"warm_from": results_by_tag[t[5][0]]}
+                results_by_tag[t[3]] = _checkpointed_study(
+                    t[2], 90.0 if t[0] == "tau" else t[1], ckdir, t[3], resume, seed=t[4],
+                    **common, **warm)
+    results_ = [results_by_tag[t[3]] for t in tasks]
     runs = {cad: [] for cad in cadences}
     sens_runs = {}
     for t, st in zip(tasks, results_):
@@ -262,16 +310,26 @@ def _ori(ring) -> str:
     return "-" if ring.is_circular else f"{ring.orientation_deg:.1f}"
 
 
-def _certificate_lines(label: str, r) -> list:
+def _study_certificates(st: RingStudy, prefix: str = "") -> list:
+    """_certificate_lines of each arm of a ring study, its starts named by their anchors."""
+    out = []
+    for label, kind, r in (("circular", "circular", st.circular), ("free ring", "free", st.free),
+                           ("ellipse", "ellipse", st.ellipse)):
+        if r is not None:
+            out += _certificate_lines(prefix + label, r,
+                                      study.anchor_names(kind, st.ellipse is not None))
+    return out
+
+
+def _certificate_lines(label: str, r, names=()) -> list:
     """summary.md lines: an optimization's certificate, its bound notes and every start's end
-    point (power, ring ratio and orientation, projected gradient, message)."""
+    point (its anchor, of ``names``; power, ring ratio and orientation, projected gradient,
+    message)."""
     c = r.certificate
     lines = [f"- **{label}** ({r.method}{'' if r.max_ratio is None else f', max_ratio {r.max_ratio:g}'}): "
              f"{c.summary()}"]
     lines += [f"  - on bounds: {n}" for n in r.bound_summary()]
     if r.starts:
-        names = study.RING_ANCHORS.get(r.space.ring if isinstance(r.space.ring, str)
-                                       else "circular", ())
         lines += ["", "  | start (seed) | from | W | ratio | orientation deg | projected "
                   "gradient | last gain | evaluations | end |",
                   "  | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
@@ -331,10 +389,7 @@ def _write_table1(studies, out, results=None):
            "components held by a bound zeroed (a step of 1 % of every range along it gains about "
            "0.01 x this); starts agree within 0.1 % of the best power.", ""]
     for cad, st in studies.items():
-        for label, r in (("circular", st.circular), ("free ring", st.free),
-                         ("ellipse", st.ellipse)):
-            if r is not None:
-                md += _certificate_lines(f"{cad:g} rpm, {label}", r)
+        md += _study_certificates(st, f"{cad:g} rpm, ")
     if results:
         md += ["", "## Seeds (robustness)", "",
                "| rpm | seed | circular W | optimal W | % increase | ratio | orientation deg |",

@@ -328,20 +328,36 @@ def _check_out_folder(out) -> None:
 RING_ANCHORS = {"circular": ("full effort",),
                 "ellipse": ("circular optimum", "full effort"),
                 "free": ("circular optimum", "full effort", "ellipse optimum")}
+#: the anchor ``warm_from`` adds to each arm, after those of RING_ANCHORS
+WARM_ANCHOR = "warm_from's optimum"
+
+
+def anchor_names(kind: str, ellipse: bool = True) -> tuple:
+    """Names of the anchors of :func:`optimal_ring`'s ``kind`` arm (``StartEnd.anchor``
+    indexes them): :data:`RING_ANCHORS`, without the ellipse optimum in a study without the
+    ellipse arm, then :data:`WARM_ANCHOR`."""
+    base = RING_ANCHORS[kind]
+    if kind == "free" and not ellipse:
+        base = base[:2]
+    return base + (WARM_ANCHOR,)
 
 
 def optimal_ring(rider: Rider | None = None, cadence_rpm: float = 90.0, *,
                  method: str = DEFAULT_METHOD, max_evals: int = QUICK_BUDGET, seed: int = 0,
                  out: str | None = None, progress: bool | None = None, ellipse: bool = False,
-                 max_ratio: float | None = None, **kw) -> RingStudy:
+                 max_ratio: float | None = None, warm_from: "RingStudy | None" = None,
+                 **kw) -> RingStudy:
     """The circular optimum and the free-ring optimum (and with ``ellipse`` the ellipse's) at
     one cadence, ``max_evals`` evaluations per optimization; figures and ``result.json`` in
     ``out`` when given.  ``max_ratio`` limits the optimized rings' ratio.
 
     Method ``"converge"`` (the default): the circular optimum, then the ellipse and the free
     ring, each with several anchors for its starts (the circular optimum's excitation on the
-    circle, the full-effort start, and for the free ring the ellipse optimum); each
-    optimization carries its certificate.  Other methods (e.g. the paper's ``"sa"``): a first circular
+    circle, the full-effort start, and for the free ring the ellipse optimum;
+    :data:`RING_ANCHORS`); each optimization carries its certificate.  ``warm_from``: a
+    RingStudy (another cadence's, or another rider's) whose optimum of each arm is one more
+    anchor of the same arm -- a continuation: at 120 rpm the circle's starts from full effort
+    agreed on 1010.6 W, while from the 60- or 90-rpm circular optimum they reach 1052.7 W.  Other methods (e.g. the paper's ``"sa"``): a first circular
     optimum, then from it a circular and a free-ring arm with the same further budget each, as
     the paper's comparison."""
     rider = _rider_arg(rider)
@@ -350,8 +366,24 @@ def optimal_ring(rider: Rider | None = None, cadence_rpm: float = 90.0, *,
         _check_out_folder(out)
     ring_kw = {} if max_ratio is None else {"max_ratio": max_ratio}
     converge = isinstance(method, str) and method.split(":")[0] == "converge"
+    if warm_from is not None and not isinstance(warm_from, RingStudy):
+        raise TypeError(f"warm_from must be a RingStudy or None, got {warm_from!r} "
+                        f"({type(warm_from).__name__})")
+    if warm_from is not None and not converge:
+        raise ValueError("warm_from gives further anchors of method 'converge'; method "
+                         f"{method!r} has one start point")
+
+    def further(kind):  # warm_from's optimum of this arm, in this arm's design space
+        o = None if warm_from is None else getattr(warm_from, kind)
+        if o is None:
+            return []
+        return [DesignSpace(kind).encode(o.excitation, None if kind == "circular" else o.ring)]
+
+    x0c = None
+    if converge and warm_from is not None:
+        x0c = np.array([DesignSpace("circular").effort_start(), *further("circular")])
     first = optimize(rider, cadence_rpm, ring="circular", method=method, max_evals=max_evals,
-                     seed=seed, progress=progress, **kw)
+                     seed=seed, progress=progress, x0=x0c, **kw)
     _stop_if_interrupted(first)
     # the arms continue from an optimum: SA starts with small steps (5 % of each range), so
     # its heat-up temperature reflects local moves instead of a random restart
@@ -385,7 +417,7 @@ def optimal_ring(rider: Rider | None = None, cadence_rpm: float = 90.0, *,
             if kind == "free" and arms.get("ellipse") is not None:
                 e = arms["ellipse"]
                 x0.append(space.encode(e.excitation, e.ring))
-            x0 = np.array(x0)
+            x0 = np.array(x0 + further(kind))
         arms[kind] = optimize(rider, cadence_rpm, ring=kind, method=method,
                               max_evals=max_evals, seed=seed + 1, x0=x0, progress=progress,
                               **ring_kw, **kw)
