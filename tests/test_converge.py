@@ -471,6 +471,13 @@ def test_optimal_ring_anchors_its_ring_arms(rider, monkeypatch):
         st.ellipse.excitation, st.ellipse.ring))
     # every anchor gets a start, however few starts are asked for
     assert sorted(e.anchor for e in st.free.starts) == [0, 1, 2]
+    # the report's start tables name them
+    from chainopt.report import _study_certificates
+
+    md = "\n".join(_study_certificates(st))
+    for name in ("full effort", "circular optimum", "ellipse optimum"):
+        assert f"| {name} |" in md
+    assert "perturbed" not in md  # one start per anchor: none perturbed
 
 
 def test_optimal_ring_warm_from_adds_an_anchor_per_arm(rider, monkeypatch):
