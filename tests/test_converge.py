@@ -446,10 +446,8 @@ def test_converge_judges_starts_by_the_periodic_power(rider, monkeypatch):
     assert r.mean_crank_power == max(e.mean_crank_power for e in r.starts)
 
 
-def test_optimal_ring_anchors_its_ring_arms(rider, monkeypatch):
-    """optimal_ring (method "converge"): the circle from full effort; the ellipse from the
-    circular optimum's excitation and from full effort; the free ring also from the ellipse
-    optimum (RING_ANCHORS)."""
+def _spy_on_x0(monkeypatch) -> dict:
+    """{ring kind: the x0 that optimal_ring passed to optimize}, filled as it runs."""
     seen = {}
     real = study.optimize
 
@@ -458,6 +456,14 @@ def test_optimal_ring_anchors_its_ring_arms(rider, monkeypatch):
         return real(rider_, cad, ring=ring, **kw)
 
     monkeypatch.setattr(study, "optimize", spy)
+    return seen
+
+
+def test_optimal_ring_anchors_its_ring_arms(rider, monkeypatch):
+    """optimal_ring (method "converge"): the circle from full effort; the ellipse from the
+    circular optimum's excitation and from full effort; the free ring also from the ellipse
+    optimum (RING_ANCHORS)."""
+    seen = _spy_on_x0(monkeypatch)
     cv = {"starts": 1, "max_starts": 1, "round_evals": 2, "rtol": 1e-5}
     st = study.optimal_ring(rider, 90, max_evals=3, ellipse=True, cycles=1, threads=2,
                             progress=False, cv_options=cv)
@@ -486,14 +492,7 @@ def test_optimal_ring_warm_from_adds_an_anchor_per_arm(rider, monkeypatch):
     cv = {"starts": 1, "max_starts": 1, "round_evals": 2, "rtol": 1e-5}
     kw = dict(max_evals=3, ellipse=True, cycles=1, threads=2, progress=False, cv_options=cv)
     prev = study.optimal_ring(rider, 90, **kw)
-    seen = {}
-    real = study.optimize
-
-    def spy(rider_, cad, ring="free", **k):
-        seen[ring] = k.get("x0")
-        return real(rider_, cad, ring=ring, **k)
-
-    monkeypatch.setattr(study, "optimize", spy)
+    seen = _spy_on_x0(monkeypatch)
     st = study.optimal_ring(rider, 100, warm_from=prev, **kw)
     np.testing.assert_array_equal(seen["circular"][-1],
                                   DesignSpace("circular").encode(prev.circular.excitation))

@@ -443,19 +443,25 @@ def verify_power(obj: "Objective", x) -> float:
     simulation's energy balance does not close to :data:`ENERGY_RESIDUAL_MAX`: its power would
     mislead."""
     rt = min(obj.rtol / 10.0, 1e-6)
+    return _resimulate(obj, x, rt, obj._path, f"the best point re-simulated at rtol = {rt:g}")
+
+
+def _resimulate(obj: "Objective", x, rtol: float, path: dict, what: str) -> float:
+    """Mean crank power of design ``x`` on the integration ``path`` (the C core's keywords) at
+    rtol = atol ``rtol``, one point alone (nan if the simulation fails); AccuracyError naming
+    ``what`` when its energy balance does not close to ENERGY_RESIDUAL_MAX."""
     space = obj.space
     rings = (obj._shared_ring if obj._shared_ring is not None
              else np.array([space.ring_params(x)]))
     p, st, resid = _core.simulate_batch(obj.rider.core, rings,
                                         np.array([space.exc_vector(x)]), obj.cadence_rpm,
-                                        threads=1, **obj._path, mode=obj.mode, rtol=rt,
-                                        atol=rt, residual=True)
+                                        threads=1, **path, mode=obj.mode, rtol=rtol,
+                                        atol=rtol, residual=True)
     if st[0] != 0:
         return math.nan
     if not resid[0] <= ENERGY_RESIDUAL_MAX:
-        raise AccuracyError(f"the best point re-simulated at rtol = {rt:g} gives "
-                            f"{float(p[0]):.2f} W, but its energy balance closes only to "
-                            f"{resid[0]:.2e} of the crank work (ENERGY_RESIDUAL_MAX = "
+        raise AccuracyError(f"{what} gives {float(p[0]):.2f} W, but its energy balance closes "
+                            f"only to {resid[0]:.2e} of the crank work (ENERGY_RESIDUAL_MAX = "
                             f"{ENERGY_RESIDUAL_MAX:g}): the result cannot be trusted")
     return float(p[0])
 
@@ -478,21 +484,8 @@ def periodic_power(obj: "Objective", x, cycles: int = PERIODIC_CYCLES,
     settles slowly from its initial state scores its settled power, whatever path its gradient
     stage used.  Raises :class:`chainopt.AccuracyError` when the energy balance does not close
     to :data:`ENERGY_RESIDUAL_MAX`."""
-    space = obj.space
-    rings = (obj._shared_ring if obj._shared_ring is not None
-             else np.array([space.ring_params(x)]))
-    p, st, resid = _core.simulate_batch(obj.rider.core, rings,
-                                        np.array([space.exc_vector(x)]), obj.cadence_rpm,
-                                        threads=1, cycles=int(cycles), one_leg=0,
-                                        mode=obj.mode, rtol=rtol, atol=rtol, residual=True)
-    if st[0] != 0:
-        return math.nan
-    if not resid[0] <= ENERGY_RESIDUAL_MAX:
-        raise AccuracyError(f"the periodic check ({cycles} revolutions, rtol = {rtol:g}) gives "
-                            f"{float(p[0]):.2f} W, but its energy balance closes only to "
-                            f"{resid[0]:.2e} of the crank work (ENERGY_RESIDUAL_MAX = "
-                            f"{ENERGY_RESIDUAL_MAX:g}): the result cannot be trusted")
-    return float(p[0])
+    return _resimulate(obj, x, rtol, {"cycles": int(cycles), "one_leg": 0},
+                       f"the periodic check ({cycles} revolutions, rtol = {rtol:g})")
 
 
 #: a variable within this fraction of its range from a bound is at that bound (certificates)
