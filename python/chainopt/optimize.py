@@ -940,9 +940,10 @@ def optimize(rider: Rider, cadence_rpm: float = 90.0, ring="free",
     if x0 is None:
         x0 = space.effort_start() if m == "converge" else space.circle_start()
     elif m == "converge" and np.ndim(x0) == 2:
+        if np.shape(x0)[1] != space.n or not len(x0):
+            raise ValueError(f"x0 must have shape ({space.n},), or (k, {space.n}) for several "
+                             f"start points of method 'converge', got {np.shape(x0)}")
         x0 = np.array([space.check(r, f"x0[{i}]") for i, r in enumerate(x0)])
-        if not len(x0):
-            raise ValueError("x0 must hold at least one start point")
     else:
         x0 = space.check(x0, "x0")
     if sa_options and sa_options.get("vm") is not None and \
