@@ -212,10 +212,10 @@ class Certificate:
 class StartEnd:
     """Where one start of a multi-start method ended: its design vector ``x``, its power
     ``mean_crank_power`` [W] (method "converge" on the default path: the periodic power,
-    :func:`periodic_power`),
-    its ``certificate``, its ``seed``, the evaluations it used (``nfev``), a ``message``, the
-    start point it began at or around (``anchor``: index of the rows of :func:`optimize`'s
-    ``x0``) and the gradient stage's own verified power (``path_power``, nan if none)."""
+    :func:`periodic_power`), its ``certificate``, its ``seed``, the evaluations it used
+    (``nfev``), a ``message``, the start point it began at or around (``anchor``: index of the
+    rows of :func:`optimize`'s ``x0``) and the gradient stage's own verified power
+    (``path_power``, nan if none)."""
 
     x: np.ndarray
     mean_crank_power: float

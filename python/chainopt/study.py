@@ -357,9 +357,10 @@ def optimal_ring(rider: Rider | None = None, cadence_rpm: float = 90.0, *,
     :data:`RING_ANCHORS`); each optimization carries its certificate.  ``warm_from``: a
     RingStudy (another cadence's, or another rider's) whose optimum of each arm is one more
     anchor of the same arm -- a continuation: at 120 rpm the circle's starts from full effort
-    agreed on 1010.6 W, while from the 60- or 90-rpm circular optimum they reach 1052.7 W.  Other methods (e.g. the paper's ``"sa"``): a first circular
-    optimum, then from it a circular and a free-ring arm with the same further budget each, as
-    the paper's comparison."""
+    agreed on 1010.6 W, while from the 60- or 90-rpm circular optimum they reach 1052.7 W.
+    Other methods (e.g. the paper's ``"sa"``): a first circular optimum, then from it a
+    circular and a free-ring arm with the same further budget each, as the paper's
+    comparison."""
     rider = _rider_arg(rider)
     ellipse = V.boolean("ellipse", ellipse)
     if out:
@@ -409,9 +410,9 @@ def optimal_ring(rider: Rider | None = None, cadence_rpm: float = 90.0, *,
         x0 = space.encode(base.excitation, Chainring.circular())
         if converge:
             # several anchors: the circular optimum's excitation on the circle, the full-effort
-            # start (default rider at 120 rpm: from the former the ellipse ended at ratio 2.23,
-            # 1073.8 W, a slowly settling motion; from the latter at ratio 1.64, 1085.2 W,
-            # docs/model_sensitivity) and for the free ring the ellipse optimum, so that the
+            # start (at 120 rpm the ellipse's starts around the former agreed on ratio 2.23,
+            # 1073.7 W; perturbations of the latter reached ratio 1.64, 1085.2 W, in
+            # docs/model_sensitivity), and for the free ring the ellipse optimum, so that the
             # free ring (a superset) cannot end below the ellipse
             x0 = [x0, space.effort_start()]  # RING_ANCHORS
             if kind == "free" and arms.get("ellipse") is not None:
@@ -742,9 +743,9 @@ def _downward_chain(rider, c, limits, rows, points, top, settings, checkpoint, *
     above 1 also from the next larger limit's optimum (at the largest, from ``top``, the
     unconstrained optimum, when given), its ring shrunk to this limit (:func:`shrink_ratio`);
     where that ends higher, it replaces the upward chain's point (``"from_above"``).  At 120
-    rpm the upward chain alone ended at +5.39 % (ratio 1.98) where the unconstrained ellipse
-    gains +7.38 % at ratio 1.64: continuation in the limit loses an optimum that appears
-    away from the previous one."""
+    rpm, from the 1010.6-W circle of a local optimum, the upward chain alone ended at 1065 W
+    (ratio 1.98) where an ellipse of ratio 1.64 gives 1085.2 W: a continuation in the limit
+    loses an optimum that appears away from the previous one."""
     ring = kw.pop("ring")
     for i in range(len(limits) - 1, -1, -1):
         lim = limits[i]
