@@ -155,9 +155,9 @@ def reproduce(rider: Rider | None = None, cadences=(60.0, 90.0, 120.0), *,
     # stopped early already holds a complete one-seed study to resume from.  With method
     # "converge" the studies continue from each other (optimal_ring's warm_from): the middle
     # cadence first, each other cadence from its neighbour toward it, the time-constant
-    # studies from the 90-rpm one.  At 120 rpm, from full effort alone, the circle's starts
-    # agreed on 1010.6 W and the ellipse's on 1073.7 W (ratio 2.23); from the 60- or 90-rpm
-    # circular optimum the circle reaches 1052.7 W.
+    # studies from the 90-rpm one.  At 120 rpm, without it, the circle's starts (from full
+    # effort) agreed on 1010.6 W and the ellipse's on 1073.7 W (ratio 2.23); from the 60- or
+    # 90-rpm circular optimum the circle reaches 1052.7 W.
     converge = method.split(":")[0] == "converge"
     after = _continuation(cadences) if converge else {}
     tasks = []  # (kind, cadence or factor, rider, tag, seed, tag of the study it continues)
