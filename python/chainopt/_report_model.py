@@ -187,17 +187,17 @@ def _anneal_lines(anneals, ms) -> list:
     lines.append("")
     ell = {float(r["cadence_rpm"]): r for r in ms["runs"]
            if r["alternative"] == "default" and r["ring"] == "ellipse"}
+
+    def dist(a, r, o):  # of an annealing's ring from ratio r at o deg, in units of MATCH_TOL
+        ao = a["ring"].get("orientation_deg")
+        return math.hypot((a["ring"]["ratio"] - r) / MATCH_TOL["ratio"],
+                          ((ao if ao is not None else o) - o) / MATCH_TOL["orientation_deg"])
+
     for cad in sorted({float(a["cadence_rpm"]) for a in anneals}):
         seq = [a for a in anneals if float(a["cadence_rpm"]) == cad]
         e, p = ell.get(cad), PAPER_TABLE1.get(int(round(cad)))
         if len(seq) < 2 or e is None or p is None:
             continue
-
-        def dist(a, r, o):  # in units of MATCH_TOL
-            ao = a["ring"].get("orientation_deg")
-            return math.hypot((a["ring"]["ratio"] - r) / MATCH_TOL["ratio"],
-                              ((ao if ao is not None else o) - o) / MATCH_TOL["orientation_deg"])
-
         first, last = seq[0], seq[-1]
         toward = dist(last, e["ratio"], e["orientation_deg"]) < dist(first, e["ratio"],
                                                                       e["orientation_deg"])

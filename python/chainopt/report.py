@@ -179,7 +179,7 @@ def reproduce(rider: Rider | None = None, cadences=(60.0, 90.0, 120.0), *,
         wave = [t for t in left if t[5] is None or t[5][0] in done_tags]
         waves.append(wave)
         done_tags |= {t[3] for t in wave}
-        left = [t for t in left if t not in wave]
+        left = [t for t in left if t[3] not in done_tags]
     workers = min(max(map(len, waves)), os.cpu_count() or 1) if workers is None else \
         V.integer("workers", workers, lo=1)
     results_by_tag = {}

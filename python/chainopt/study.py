@@ -143,9 +143,10 @@ def _atomic_json(path: str, obj) -> None:
     atomic_write_text(path, json.dumps(obj, indent=1))
 
 
-def _load_study_checkpoint(path: str, cadence_rpm: float) -> RingStudy:
+def _load_study_checkpoint(path: str, cadence_rpm: float | None) -> RingStudy:
     """The RingStudy saved in a study checkpoint, or CheckpointError naming the file and what
-    is wrong with it (unreadable, not JSON, an arm missing or malformed, another cadence)."""
+    is wrong with it (unreadable, not JSON, an arm missing or malformed, another cadence than
+    ``cadence_rpm`` when that is given)."""
     def bad(what):
         return CheckpointError(f"study checkpoint {path!r} cannot be used: {what} (remove it to "
                                "run this optimization again)")
@@ -169,8 +170,9 @@ def _load_study_checkpoint(path: str, cadence_rpm: float) -> RingStudy:
         raise bad(f"it has no {', '.join(map(repr, missing))}")
     cad = d["cadence_rpm"]
     if (isinstance(cad, bool) or not isinstance(cad, (int, float))
-            or float(cad) != float(cadence_rpm)):
-        raise bad(f"it is of cadence_rpm {cad!r}, not {cadence_rpm!r}")
+            or (cadence_rpm is not None and float(cad) != float(cadence_rpm))):
+        raise bad(f"it is of cadence_rpm {cad!r}"
+                  + ("" if cadence_rpm is None else f", not {cadence_rpm!r}"))
     arms = {}
     for arm, mode in (("circular", "circular"), ("free", "free"),
                       ("circular_first", "circular"), ("ellipse", "ellipse")):
@@ -196,16 +198,7 @@ def load_ring_study(path: str, cadence_rpm: float | None = None) -> RingStudy:
     """The :class:`RingStudy` a study saved (``chainopt reproduce``'s
     ``checkpoints/ring-<rpm>rpm-seed<k>.json``), of ``cadence_rpm`` if given (else the
     file's); :class:`chainopt.CheckpointError` when the file cannot be used."""
-    if cadence_rpm is None:
-        try:
-            with open(path, encoding="utf-8") as fh:
-                d = json.load(fh)
-            cadence_rpm = d["cadence_rpm"] if isinstance(d, dict) else math.nan
-        except (OSError, ValueError, KeyError, RecursionError):
-            cadence_rpm = math.nan  # the full check below names what is wrong
-        if isinstance(cadence_rpm, bool) or not isinstance(cadence_rpm, (int, float)):
-            cadence_rpm = math.nan
-    return _load_study_checkpoint(path, float(cadence_rpm))
+    return _load_study_checkpoint(path, cadence_rpm)
 
 
 def _checkpointed_study(rider, cadence_rpm, ckdir, tag, resume, **kw) -> RingStudy:
@@ -630,7 +623,8 @@ def compare_rings(rider, ring_list, cadence_rpm: float, *, budget: int, seed: in
 # Landscape and ratio limit: optimal power of fixed ellipses, and of the best ellipse under a
 # ratio limit, with the excitation re-optimized at every point by gradient convergence
 # ---------------------------------------------------------------------------------------------
-#: gradient convergence from a warm start (method "converge" with one start and no annealing):
+#: gradient convergence from a warm start (method "converge", no annealing): one start from
+#: it, and perturbed ones after it only where too few agree (CONVERGE's agree, max_starts);
 #: the excitation of a neighbouring point is already near the optimum of this one
 WARM_CV_OPTIONS = {"starts": 1, "global": "perturb"}
 #: ratios and orientations [deg] of :func:`landscape`'s default grid at 90 rpm (the paper's
@@ -714,7 +708,8 @@ def _base_excitation(rider, cadence_rpm, start, max_evals, progress, seed=0):
 
 
 def shrink_ratio(ring: Chainring, limit: float) -> Chainring:
-    """``ring`` (a superellipse) with its scale factors' ratio a/b drawn toward 1 until its
+    """``ring`` (a superellipse, Rankin & Neptune 2008 eq. 2) with its scale factors' ratio
+    a/b drawn toward 1 until its
     ratio Dmax/Dmin is at most ``limit`` (the ring itself if it is): the same exponents and
     rotation, by bisection on the exponent t of (a/b)^t."""
     if ring.ratio <= limit:
@@ -768,13 +763,19 @@ def _downward_chain(rider, c, limits, rows, points, top, settings, checkpoint, *
         p = points[k]
         if math.isfinite(p["power_W"]) and not p["power_W"] <= rows[i]["power_W"]:
             rows[i] = dict(p, from_above=True)
-    # a limit's optimum is within every larger limit: it stands where a larger one is lower
-    for i in range(1, len(rows)):
-        if math.isfinite(rows[i - 1]["power_W"]) and \
-                not rows[i]["power_W"] >= rows[i - 1]["power_W"]:
-            rows[i] = dict(rows[i - 1], carried=True,
-                           message=f"the previous limit's optimum stands (this limit's best "
-                                   f"ended at {rows[i]['power_W']:.2f} W)")
+
+
+def _below(prev: dict, p: dict) -> bool:
+    """A limit's point ``p`` ended below the previous (smaller) limit's ``prev``, whose optimum
+    is within this limit too (or ``p`` failed)."""
+    return math.isfinite(prev["power_W"]) and not p["power_W"] >= prev["power_W"]
+
+
+def _carried(prev: dict, p: dict) -> dict:
+    """The previous limit's point standing for ``p``, which ended below it."""
+    return dict(prev, carried=True,
+                message=f"the previous limit's optimum stands (this limit's best ended at "
+                        f"{p['power_W']:.2f} W: {p['message']})")
 
 
 def landscape(rider: Rider | None = None, cadence_rpm: float = 90.0, *,
@@ -783,8 +784,8 @@ def landscape(rider: Rider | None = None, cadence_rpm: float = 90.0, *,
               checkpoint: str | None = None, progress=None) -> dict:
     """The power landscape of ellipses: at every (ratio, orientation) of the grid, the optimal
     mean crank power of that fixed ellipse (:meth:`Chainring.ellipse`), the excitation
-    re-optimized by gradient convergence (method "converge", one start, no annealing, at most
-    ``max_evals`` evaluations) from the best already computed neighbour's excitation (the
+    re-optimized by gradient convergence (method "converge" with :data:`WARM_CV_OPTIONS`, at
+    most ``max_evals`` evaluations) from the best already computed neighbour's excitation (the
     circular optimum's at the first point).  Points are visited row by row in a serpentine, so
     that every point has a computed neighbour.
 
@@ -893,8 +894,8 @@ def ratio_limit_study(rider: Rider | None = None, cadences=(60.0, 90.0, 120.0), 
                       checkpoint: str | None = None, progress=None) -> dict:
     """The gain against the largest allowed ratio: at each cadence the optimal ``ring``
     (``"ellipse"`` or ``"free"``) with ``max_ratio`` = each of ``limits`` (ascending; 1.0 is
-    the circle), excitation and ring optimized by gradient convergence (method "converge", one
-    start, no annealing, at most ``max_evals`` evaluations) from the previous limit's optimum
+    the circle), excitation and ring optimized by gradient convergence (method "converge" with
+    :data:`WARM_CV_OPTIONS`, at most ``max_evals`` evaluations) from the previous limit's optimum
     (a continuation in the limit; the first from the circular optimum, ``start`` = {cadence:
     Excitation, OptResult or RingStudy} or the default method's with ``base_evals``).
     Answers "what does a 1.1, 1.2 or 1.3 ring give me?".  The previous limit's optimum is
@@ -944,13 +945,10 @@ def ratio_limit_study(rider: Rider | None = None, cadences=(60.0, 90.0, 120.0), 
                     p = _first_warm_point(rider, c, prev_ring, [prev_exc, base[c][0]],
                                           max_evals=max_evals, rtol=rtol, progress=progress,
                                           max_ratio=lim, kind=ring)
-                if rows and math.isfinite(rows[-1]["power_W"]) and \
-                        not p["power_W"] >= rows[-1]["power_W"]:
+                if rows and _below(rows[-1], p):
                     # the previous limit's optimum is within this limit too: a run that ended
                     # lower (or failed) lost its way, and the previous optimum stands
-                    p = dict(rows[-1], carried=True,
-                             message=f"the previous limit's optimum stands (this limit's run "
-                                     f"ended at {p['power_W']:.2f} W: {p['message']})")
+                    p = _carried(rows[-1], p)
                 points[k] = p
                 if checkpoint:
                     _atomic_json(checkpoint, {"settings": settings, "points": points})
@@ -965,6 +963,9 @@ def ratio_limit_study(rider: Rider | None = None, cadences=(60.0, 90.0, 120.0), 
                                                    rd["phi_deg"])
         _downward_chain(rider, c, limits, rows, points, top[c], settings, checkpoint,
                         ring=ring, max_evals=max_evals, rtol=rtol, progress=progress)
+        for i in range(1, len(rows)):  # where the downward chain raised a smaller limit
+            if _below(rows[i - 1], rows[i]):
+                rows[i] = _carried(rows[i - 1], rows[i])
         p_circ = rows[0]["power_W"] if limits[0] <= 1.0 else base[c][1]
         P = np.array([r["power_W"] for r in rows])
         out[c] = {"limits": limits, "power_W": P.tolist(), "circular_W": p_circ,
