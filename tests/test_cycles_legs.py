@@ -120,3 +120,27 @@ def test_the_foot_angle_must_return_for_a_steady_revolution(rider):
     # 0.03 deg over the second) is a settling transient, not a failure
     r2 = simulate(rider, ring, cadence_rpm=90, record=False, cycles=2, drift_max=1e-9)
     assert 0.0 < abs(r2.stats["drift_deg"][0]) < 0.1
+
+
+@pytest.mark.parametrize("rpm", [60, 90, 120])
+def test_steady_cycles_estimate_what_is_left_of_the_transient(rider, rpm):
+    """The settling test judges the last revolution's power by its change from the one before
+    shrunk by the transient's measured contraction per revolution.  On the circle at rtol 1e-8
+    the power changes by 1e-4 to 1.5e-4 of itself from revolution 2 to 3 at 90 and 120 rpm (more
+    than the tolerance 1e-4) while the transient shrinks about 200x a revolution: 3 revolutions
+    settle, with the estimated factor reported.  Measured against 8 revolutions at rtol 1e-9:
+    1.4e-7, 6.0e-7 and 1.4e-6 at 60, 90 and 120 rpm; the bound is ten times the largest."""
+    ring = Chainring.circular()
+    ref = simulate(rider, ring, cadence_rpm=rpm, cycles=8, rtol=1e-9, atol=1e-9,
+                   record=False).mean_crank_power
+    r = simulate(rider, ring, cadence_rpm=rpm, rtol=1e-8, atol=1e-8, record=False)
+    assert r.cycles == 3 and all(r.stats["steady"]) and r.stats["legs_integrated"] == 1
+    # measured 4.2e-5, 5.0e-3 and 5.4e-3 at 60, 90 and 120 rpm: well inside contraction_max
+    assert 0.0 < r.stats["contraction"][0] < 0.02
+    assert r.mean_crank_power == pytest.approx(ref, rel=1.4e-5)
+    # two revolutions are not enough: no contraction to estimate yet, and the plain change is
+    # 1.6-3.8 % after the first
+    with pytest.warns(chainopt.ChainoptWarning, match="had not settled"):
+        two = simulate(rider, ring, cadence_rpm=rpm, rtol=1e-8, atol=1e-8, record=False,
+                       steady=(2, 2, 1e-4))
+    assert two.stats["steady"] == (False, False)

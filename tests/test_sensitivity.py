@@ -35,7 +35,7 @@ import pytest
 import chainopt
 from chainopt import _core
 from chainopt.design import DesignSpace
-from chainopt.optimize import GRADIENT_RTOL, Objective, gradient, optimize
+from chainopt.optimize import GRADIENT_RTOL, Objective, gradient, gradient_cycles, optimize
 
 import golden
 
@@ -65,6 +65,16 @@ def design(kind: str) -> np.ndarray:
     return x
 
 
+def grad_path_objective(rider, space, rtol):
+    """The Objective on the gradient stages' path (gradient()'s own: gradient_cycles(RPM)
+    revolutions, one leg where the symmetry holds): steady revolutions settle earlier (3 on the
+    circle at 90 rpm) and differ from it by what is left of the transient, up to the settling
+    tolerance."""
+    obj = Objective(rider, RPM, space, rtol=rtol, atol=rtol, threads=2)
+    obj.set_path(gradient_cycles(RPM), one_leg=True)
+    return obj
+
+
 def fd_gradient(rider, x, comps, step=STEP, rtol=FD_RTOL, space=SPACE):
     """Richardson-extrapolated difference quotients (module docstring) of the mean power for the
     components `comps` of x (a design vector of ``space``), all simulations in one batch."""
@@ -85,7 +95,7 @@ def fd_gradient(rider, x, comps, step=STEP, rtol=FD_RTOL, space=SPACE):
                 X.append(xx)
         plan.append((k, h, c))
     X = np.array(X)
-    p = Objective(rider, RPM, space, rtol=rtol, atol=rtol, threads=2).batch(X)
+    p = grad_path_objective(rider, space, rtol).batch(X)
     assert np.all(np.isfinite(p))
     d = {}
     for j, (k, h, c) in enumerate(plan):
@@ -157,7 +167,7 @@ def test_excitation_gradient_on_general_rings(rider, name):
     x = space.circle_start()
     p, g = gradient(rider, RPM, x, ring=ring, rtol=SENS_RTOL)
     assert g.shape == (40,)
-    assert p == pytest.approx(Objective(rider, RPM, space, rtol=FD_RTOL, atol=FD_RTOL)(x),
+    assert p == pytest.approx(grad_path_objective(rider, space, FD_RTOL)(x),
                               rel=1e-6)
     e = agreement(g, fd_gradient(rider, x, (12, 21, 26, 35), space=space), space)
     worst = max(e, key=e.get)
@@ -289,8 +299,7 @@ def test_annealing_then_gradient_pipeline(rider):
     assert r.nfev <= 14 and r.ngrad >= 1
     assert r.message.startswith("sa: ") and "; LD_SLSQP: " in r.message
     v, _ = gradient(rider, RPM, r.x, ring="circular")  # at GRADIENT_RTOL
-    plain = Objective(rider, RPM, DesignSpace("circular"), rtol=GRADIENT_RTOL,
-                      atol=GRADIENT_RTOL)(r.x)
+    plain = grad_path_objective(rider, DesignSpace("circular"), GRADIENT_RTOL)(r.x)
     assert r.objective_power in (pytest.approx(v, rel=1e-12), pytest.approx(plain, rel=1e-12))
     # the reported power is the best point re-simulated ten times tighter
     assert r.mean_crank_power == pytest.approx(plain, rel=2e-4)

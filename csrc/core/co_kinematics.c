@@ -59,17 +59,36 @@ void co_knee_w(const co_model *m, double qk, double w[2], double dw[2], double o
   dw[1] = od[1] + pra[1];
 }
 
-/* Solve |w(qk)| = r on [knee_lo, knee_hi] (|w| increases with qk there); 0 ok, 1 out of reach. */
-static int solve_knee(const co_model *m, double r, double *qk_out) {
+/* Solve |w(qk)| = r on [knee_lo, knee_hi] (|w| increases with qk there); 0 ok, 1 out of reach,
+ * 2 folded.  Newton kept inside the bracket, from the secant of the bracket or, with a start
+ * table kc (nk > 0), from the table's cubic Hermite interpolant in r; from the table a step
+ * below 1e-10 ends the solve (Newton's next error is of the order of its square times
+ * f''/f', below 1e-13 rad even near the straight knee where f' -> 0; tests/c/test_kinematics.c
+ * measures the difference from the cold solve). */
+static int solve_knee(const co_model *m, const co_legconst *kc, double r, double *qk_out) {
   double w[2], dw[2], o[2], od[2], odd[2];
-  double lo = m->knee_lo, hi = m->knee_hi;
-  co_knee_w(m, lo, w, dw, o, od, odd);
-  const double flo = w[0] * w[0] + w[1] * w[1] - r * r;
-  co_knee_w(m, hi, w, dw, o, od, odd);
-  const double fhi = w[0] * w[0] + w[1] * w[1] - r * r;
-  if (flo > 0.0) return 2; /* hip too close to the pedal: the knee would flex past its limit */
-  if (fhi < 0.0) return 1; /* hip too far: the leg cannot reach the pedal */
-  double x = lo + (hi - lo) * (-flo) / (fhi - flo);
+  double lo = m->knee_lo, hi = m->knee_hi, x;
+  const int table = kc && kc->nk > 1;
+  if (table) {
+    if (r < kc->r_lo) return 2;
+    if (r > kc->r_hi) return 1;
+    const double s = (r - kc->r_lo) / kc->dr;
+    int j = (int)s;
+    if (j > kc->nk - 2) j = kc->nk - 2;
+    const double t = s - j, t2 = t * t, t3 = t2 * t;
+    /* cubic Hermite basis (derived) */
+    x = (2 * t3 - 3 * t2 + 1) * kc->kq[j] + (t3 - 2 * t2 + t) * kc->dr * kc->kdq[j] +
+        (-2 * t3 + 3 * t2) * kc->kq[j + 1] + (t3 - t2) * kc->dr * kc->kdq[j + 1];
+    if (!(x > lo && x < hi)) x = co_clip(x, lo + 1e-12, hi - 1e-12);
+  } else {
+    co_knee_w(m, lo, w, dw, o, od, odd);
+    const double flo = w[0] * w[0] + w[1] * w[1] - r * r;
+    co_knee_w(m, hi, w, dw, o, od, odd);
+    const double fhi = w[0] * w[0] + w[1] * w[1] - r * r;
+    if (flo > 0.0) return 2; /* hip too close to the pedal: the knee would flex past its limit */
+    if (fhi < 0.0) return 1; /* hip too far: the leg cannot reach the pedal */
+    x = lo + (hi - lo) * (-flo) / (fhi - flo);
+  }
   for (int it = 0; it < 60; it++) {
     co_knee_w(m, x, w, dw, o, od, odd);
     const double f = w[0] * w[0] + w[1] * w[1] - r * r;
@@ -78,21 +97,61 @@ static int solve_knee(const co_model *m, double r, double *qk_out) {
       lo = x;
     else
       hi = x;
-    double xn = (df > 0) ? x - f / df : 0.5 * (lo + hi);
-    if (!(xn > lo && xn < hi)) xn = 0.5 * (lo + hi);
-    if (fabs(xn - x) < 1e-15) {
-      x = xn;
+    /* converged on a Newton step, before the bracket test: a step below rounding leaves xn on
+     * the bracket's end and would otherwise fall back to halving */
+    if (df > 0 && fabs(f / df) < (table ? 1e-10 : 1e-15)) {
+      x -= f / df;
       break;
     }
+    double xn = (df > 0) ? x - f / df : 0.5 * (lo + hi);
+    if (!(xn > lo && xn < hi)) xn = 0.5 * (lo + hi);
     x = xn;
   }
   *qk_out = x;
   return 0;
 }
 
-int co_kinematics(const co_model *m, double theta, double omega, double alpha, double beta,
-                  double beta_d, kin *k) {
-  const double ct = cos(m->pelvis_tilt), st = sin(m->pelvis_tilt);
+void co_knee_table(const co_model *m, co_legconst *kc, int table) {
+  kc->ct = cos(m->pelvis_tilt);
+  kc->st = sin(m->pelvis_tilt);
+  kc->nk = 0;
+  if (!table) return;
+  /* nodes uniform in r between the folded and the straight limits; the angle there by the cold
+   * solve, and dqk/dr = r / (w . dw) from d|w|^2/dqk = 2 w . dw (derived) */
+  double w[2], dw[2], o[2], od[2], odd[2];
+  co_knee_w(m, m->knee_lo, w, dw, o, od, odd);
+  const double rlo = hypot(w[0], w[1]);
+  co_knee_w(m, m->knee_hi, w, dw, o, od, odd);
+  const double rhi = hypot(w[0], w[1]);
+  if (!(rhi > rlo)) return;
+  const int n = CO_KNEE_NODES;
+  kc->r_lo = rlo;
+  kc->r_hi = rhi;
+  kc->dr = (rhi - rlo) / (n - 1);
+  for (int j = 0; j < n; j++) {
+    const double r = j == n - 1 ? rhi : rlo + j * kc->dr;
+    double q;
+    if (solve_knee(m, NULL, r, &q)) {
+      q = j == 0 ? m->knee_lo : m->knee_hi; /* the bracket's ends within rounding */
+    }
+    co_knee_w(m, q, w, dw, o, od, odd);
+    const double wdw = w[0] * dw[0] + w[1] * dw[1];
+    kc->kq[j] = q;
+    kc->kdq[j] = wdw > 1e-9 * r ? r / wdw : 0.0;
+  }
+  /* a slope that the interpolant cannot follow (the straight knee, where dr/dqk -> 0): the
+   * secant instead; the Newton steps after the start make the solution exact either way */
+  for (int j = 0; j < n; j++) {
+    const double sec = j < n - 1 ? (kc->kq[j + 1] - kc->kq[j]) / kc->dr
+                                 : (kc->kq[j] - kc->kq[j - 1]) / kc->dr;
+    if (kc->kdq[j] == 0.0 || fabs(kc->kdq[j]) > 10.0 * fabs(sec)) kc->kdq[j] = sec;
+  }
+  kc->nk = n;
+}
+
+int co_kinematics(const co_model *m, const co_legconst *kc, double theta, double omega,
+                  double alpha, double beta, double beta_d, kin *k) {
+  const double ct = kc ? kc->ct : cos(m->pelvis_tilt), st = kc ? kc->st : sin(m->pelvis_tilt);
   const double L = m->crank_length, sth = sin(theta), cth = cos(theta);
   /* spindle in the world (crank angle clockwise from up), then in the pelvis frame */
   const double Sw[2] = {L * sth - m->hip_world[0], L * cth - m->hip_world[1]};
@@ -116,7 +175,7 @@ int co_kinematics(const co_model *m, double theta, double omega, double alpha, d
   /* knee and hip by loop closure */
   const double rA = hypot(k->A[0], k->A[1]);
   double qk;
-  const int sk = solve_knee(m, rA, &qk);
+  const int sk = solve_knee(m, kc, rA, &qk);
   if (sk) return sk;
   double w[2], dw[2];
   co_knee_w(m, qk, w, dw, k->o, k->od, k->odd);
@@ -175,7 +234,7 @@ int co_kinematics(const co_model *m, double theta, double omega, double alpha, d
 int co_leg_kinematics(const co_model *m, double theta, double omega, double beta, double beta_d,
                       double q[3], double qd[3]) {
   kin k;
-  if (co_kinematics(m, theta, omega, 0.0, beta, beta_d, &k)) return 1;
+  if (co_kinematics(m, NULL, theta, omega, 0.0, beta, beta_d, &k)) return 1;
   for (int i = 0; i < 3; i++) {
     if (q) q[i] = k.q[i];
     if (qd) qd[i] = k.qd[i];

@@ -45,7 +45,7 @@ static int leg_muscles(const co_model *m, const co_legin *in, const double *y, c
     double ft = 0.0, pmt = 0.0;
     mus ms = {0};
     if (m->muscles_on) {
-      co_muscle_state(m, ac, a, lm, lmt, in->wfib ? in->wfib + i : NULL, &ms);
+      co_muscle_state_k(m, in->k, i, a, lm, lmt, in->wfib ? in->wfib + i : NULL, &ms);
       ft = ms.ft;
       *wpen += ms.warn_penn;
       *wlm += ms.warn_lm;
@@ -226,7 +226,8 @@ static int leg_dynamics(const co_model *m, const co_legin *in, double beta_d, co
       out->mus_moment[j] = Qm[j];
     }
     /* foot on pedal = -lambda, back to the world frame */
-    const double ct = cos(m->pelvis_tilt), st = sin(m->pelvis_tilt);
+    const double ct = in->k ? in->k->ct : cos(m->pelvis_tilt);
+    const double st = in->k ? in->k->st : sin(m->pelvis_tilt);
     const double fp[2] = {-lam[0], -lam[1]};
     rot(ct, st, fp, out->pedal_force);
     out->crank_power = pcrank;
@@ -262,6 +263,11 @@ static int leg_dynamics(const co_model *m, const co_legin *in, double beta_d, co
   return 0;
 }
 
+void co_legconst_init(const co_model *m, co_legconst *k, int knee_table) {
+  co_knee_table(m, k, knee_table);
+  co_muscle_constants(m, k);
+}
+
 /* ---------------------------------------------------------------------------------------------
  * The leg's right-hand side
  * ------------------------------------------------------------------------------------------- */
@@ -271,7 +277,7 @@ int co_leg_eval(const co_model *m, const co_legin *in, const double *y, double *
   if (!isfinite(beta) || !isfinite(beta_d)) return 4;
   /* 1. kinematics: the closed chain at this crank angle and foot angle */
   kin k;
-  const int sk = co_kinematics(m, in->theta, in->omega, in->alpha, beta, beta_d, &k);
+  const int sk = co_kinematics(m, in->k, in->theta, in->omega, in->alpha, beta, beta_d, &k);
   if (sk) return sk;
   pose P;
   co_pose_from_kin(&k, &P);

@@ -34,9 +34,13 @@ typedef struct leg_ctx {
   double *ytmp, *ftmp;
   double *wfib;        /* na warm starts of the fiber solves (co_legin.wfib); NULL: cold starts */
   co_legout out;
+  const co_legconst *k;  /* the model's kernel constants (co_legin.k; in the leg's leg_run) */
   struct leg_sens *sens; /* forward sensitivities (co_simulate_sens), NULL otherwise */
   int adj_ncheck;        /* checkpoints of the adjoint's forward pass (co_adjoint_step) */
   int adj_nd;            /* steps between the adjoint's checkpoints (co_adjoint_init) */
+  const double *atolv;   /* the absolute tolerances per state (ewt_fn) */
+  double tol_scale;      /* tolerances x this (ewt_fn) */
+  int spinup;            /* 1: steady cycles with a spin-up revolution (ewt_fn) */
 } leg_ctx;
 
 /* the leg's crank and excitation inputs at time t (co_simulate.c) */
@@ -44,7 +48,8 @@ void co_leg_input(const leg_ctx *c, double t, co_legin *in);
 
 /* ---- the leg driver and one-leg symmetry (co_simulate.c) ----------------------------------- */
 typedef struct sens_setup sens_setup;
-/* One leg over its cycles; `ss` (NULL for a plain simulation) adds the mean-power gradient by
+/* One leg over its cycles, its recorded rows (if rec) from rec on (the leg's own block of the
+ * record); `ss` (NULL for a plain simulation) adds the mean-power gradient by
  * forward sensitivities or, with ss->adjoint, by the adjoint method (co_adjoint.c), with its
  * counters, into sres (grad into sres->leg_grad[leg]); extra_half: record half a cycle more
  * (one_leg). */

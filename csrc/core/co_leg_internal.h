@@ -51,8 +51,11 @@ void co_knee_w(const co_model *m, double qk, double w[2], double dw[2], double o
                double od[2], double odd[2]);
 /* The closed chain at crank angle theta (rates omega, alpha) and foot angle beta (rate beta_d);
  * 0, or the co_leg_eval domain code (CO_DOMAIN_REACH, _FOLD, _SINGULAR). */
-int co_kinematics(const co_model *m, double theta, double omega, double alpha, double beta,
-                  double beta_d, kin *k);
+int co_kinematics(const co_model *m, const co_legconst *kc, double theta, double omega,
+                  double alpha, double beta, double beta_d, kin *k);
+/* the knee start table and pelvis-tilt constants of co_legconst (co_kinematics.c; n = 0: the
+ * constants only, nk = 0) */
+void co_knee_table(const co_model *m, co_legconst *kc, int table);
 /* the pose at joint angles q, and the pose of a solved chain */
 void co_pose_from_q(const co_model *m, const double q[3], pose *P);
 void co_pose_from_kin(const kin *k, pose *P);
@@ -76,5 +79,10 @@ typedef struct mus {
  * normalized fiber length lm and musculotendon length lmt */
 void co_muscle_state(const co_model *m, const co_actuator *ac, double a, double lm, double lmt,
                      double *wstart, mus *o);
+/* the muscle kernels' part of co_legconst (co_muscle.c) */
+void co_muscle_constants(const co_model *m, co_legconst *k);
+/* the same with the model's kernel constants k (NULL: computed here) and ac = &m->act[i] */
+void co_muscle_state_k(const co_model *m, const co_legconst *k, int i, double a, double lm,
+                       double lmt, double *wstart, mus *o);
 
 #endif

@@ -200,15 +200,24 @@ static double fiber_velocity_rational(int curve, double A, double a, double beta
  * slope at both ends (C1; monotone while kT delta < 0.8): a slack/taut transition is then no
  * longer a kink in the ODE right-hand side, which roughly halves the integrator's steps at the
  * same accuracy (bench/).  Changed forces: below 0.09 F0, within 0.66 % strain of slack. */
-double co_tendon_force(double l, double strain0, double *dft) {
-  const double c1 = 0.2, kt = log(1.0 + 1.0 / c1) / strain0;
-  const double x = l - 1.0, dl = CO_TENDON_TOE * strain0;
+/* the tendon curve's constants (the function below): kT = ln(1 + 1/c1) / strain at F0 and, for
+ * the toe region, e1 = e^(kT dl), f1 = c1 (e1 - 1) and hg1 = 2 dl c1 kT e1 */
+static void tendon_constants(double strain0, double *kt, double *e1, double *f1, double *hg1) {
+  const double c1 = 0.2, dl = CO_TENDON_TOE * strain0;
+  *kt = log(1.0 + 1.0 / c1) / strain0;
+  *e1 = exp(*kt * dl);
+  *f1 = c1 * (*e1 - 1.0);
+  *hg1 = 2.0 * dl * c1 * *kt * *e1;
+}
+
+static double tendon_force_k(double l, double strain0, const co_legconst *k, double *dft) {
+  const double c1 = 0.2, kt = k->kt, x = l - 1.0, dl = CO_TENDON_TOE * strain0;
   if (x <= -dl) {
     if (dft) *dft = 0.0;
     return 0.0;
   }
   if (x < dl) {
-    const double e1 = exp(kt * dl), f1 = c1 * (e1 - 1.0), hg1 = 2.0 * dl * c1 * kt * e1;
+    const double f1 = k->toe_f1, hg1 = k->toe_hg1;
     const double s = (x + dl) / (2.0 * dl);
     if (dft) *dft = (6.0 * s * (1.0 - s) * f1 + s * (3.0 * s - 2.0) * hg1) / (2.0 * dl);
     return s * s * ((3.0 - 2.0 * s) * f1 + (s - 1.0) * hg1);
@@ -216,6 +225,20 @@ double co_tendon_force(double l, double strain0, double *dft) {
   const double e = exp(kt * x);
   if (dft) *dft = c1 * kt * e;
   return c1 * (e - 1.0);
+}
+
+double co_tendon_force(double l, double strain0, double *dft) {
+  co_legconst k;
+  tendon_constants(strain0, &k.kt, &k.toe_e1, &k.toe_f1, &k.toe_hg1);
+  return tendon_force_k(l, strain0, &k, dft);
+}
+
+void co_muscle_constants(const co_model *m, co_legconst *k) {
+  k->smax = sin(m->pennation_max);
+  k->cmax = cos(m->pennation_max);
+  tendon_constants(m->tendon_strain, &k->kt, &k->toe_e1, &k->toe_f1, &k->toe_hg1);
+  for (int i = 0; i < m->nact && i < CO_MAX_ACT; i++)
+    k->h[i] = m->act[i].lopt * sin(m->act[i].alpha0);
 }
 
 /* ---------------------------------------------------------------------------------------------
@@ -231,21 +254,37 @@ static double fiber_velocity_degroote(double A, double beta, double target, doub
 
 void co_muscle_state(const co_model *m, const co_actuator *ac, double a, double lm,
                      double lmt, double *wstart, mus *o) {
+  co_legconst k;
+  const int i = (int)(ac - m->act);
+  k.smax = sin(m->pennation_max);
+  k.cmax = cos(m->pennation_max);
+  tendon_constants(m->tendon_strain, &k.kt, &k.toe_e1, &k.toe_f1, &k.toe_hg1);
+  k.h[i] = ac->lopt * sin(ac->alpha0);
+  co_muscle_state_k(m, &k, i, a, lm, lmt, wstart, o);
+}
+
+void co_muscle_state_k(const co_model *m, const co_legconst *k, int i, double a, double lm,
+                       double lmt, double *wstart, mus *o) {
+  if (!k) {
+    co_muscle_state(m, &m->act[i], a, lm, lmt, wstart, o);
+    return;
+  }
+  const co_actuator *ac = &m->act[i];
   o->warn_penn = o->warn_lm = 0;
   const double ac_ = co_clip(a, 0.0, 1.0);
   if (lm < m->lm_min) {
     lm = m->lm_min;
     o->warn_lm = 1;
   }
-  const double lopt = ac->lopt, h = lopt * sin(ac->alpha0);
+  const double lopt = ac->lopt, h = k->h[i];
   double lM = lm * lopt;
   double sina = h / lM, dsec_dlm = 0.0; /* d(1/cos alpha)/d lm */
-  const double smax = sin(m->pennation_max);
+  const double smax = k->smax;
   double cosa, lmcos_d; /* cos alpha and d(l_M cos alpha)/d lm */
   if (sina > smax) {
     o->warn_penn = 1;
     sina = smax;
-    cosa = cos(m->pennation_max);
+    cosa = k->cmax;
     lmcos_d = lopt * cosa;
   } else {
     cosa = sqrt(1.0 - sina * sina);
@@ -255,7 +294,7 @@ void co_muscle_state(const co_model *m, const co_actuator *ac, double a, double 
   }
   const double ltn = (lmt - lM * cosa) / ac->lts;
   double dfT;
-  const double fT = co_tendon_force(ltn, m->tendon_strain, &dfT);
+  const double fT = tendon_force_k(ltn, m->tendon_strain, k, &dfT);
   const double dltn_dlm = -lmcos_d / ac->lts, dltn_dlmt = 1.0 / ac->lts;
   double dfl, dfp;
   const double fl = co_muscle_fl_active(lm, &dfl);
@@ -329,10 +368,12 @@ static double fiber_velocity_degroote(double A, double beta, double target, doub
     const double dF = A * d1 + beta * ch / d2;
     const double step = -F / dF;
     if (fabs(step) <= 1e-12 * (1.0 + fabs(w))) {
+      /* the last step's sinh and cosh by their Taylor expansion: the step is at most 1e-12
+       * (1 + |w|), so the omitted terms are below 1e-24 of cosh w */
       w += step;
-      const double e = exp(w);
-      sh = 0.5 * (e - 1.0 / e);
-      ch = 0.5 * (e + 1.0 / e);
+      const double sh0 = sh;
+      sh += ch * step;
+      ch += sh0 * step;
       break;
     }
     if (F > 0)

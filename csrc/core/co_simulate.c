@@ -42,6 +42,7 @@ void co_leg_input(const leg_ctx *c, double t, co_legin *in) {
   in->phase = t / c->crank->period + c->phase_off;
   in->exc = c->opt->exc;
   in->wfib = c->wfib;
+  in->k = c->k;
 }
 
 static int rhs(sunrealtype t, N_Vector y, N_Vector ydot, void *ud) {
@@ -99,6 +100,28 @@ static void record_row(const co_model *m, const co_legin *in, const double *y, c
   }
 }
 
+/* The error weights of steady cycles with a spin-up revolution (CVodeWFtolerances; CVODE guide,
+ * "Error weight function"): CVODE's own 1 / (rtol |y_i| + atol_i) with both tolerances x
+ * c->tol_scale, which the driver sets per output interval (spinup_factor over the first
+ * revolution, 1 after it).  The first revolution only carries the state from its guess toward
+ * the periodic orbit, where the settling test and the analysed revolution come later; at 10x
+ * looser tolerances it takes 14-17 % fewer steps of the run (bench_simulate), and the state it
+ * hands on is off the orbit by less than the transient the second revolution removes anyway.
+ * A tolerance changed with CVodeSVtolerances between CVode calls is not usable in SUNDIALS 6.4
+ * (the weight function's data pointer is reset until the next CVodeInit), hence this. */
+static int ewt_fn(N_Vector y, N_Vector w, void *ud) {
+  const leg_ctx *c = (const leg_ctx *)ud;
+  const double *yv = NV_DATA_S(y);
+  double *wv = NV_DATA_S(w);
+  const double f = c->tol_scale, rt = c->opt->rtol * f;
+  for (int i = 0; i < c->ny; i++) {
+    const double d = rt * fabs(yv[i]) + f * c->atolv[i];
+    if (!(d > 0.0)) return -1;
+    wv[i] = 1.0 / d;
+  }
+  return 0;
+}
+
 /* One leg's integrator: CVODE(S) memory, vectors, linear solver and the leg context. */
 typedef struct leg_run {
   SUNContext ctx;
@@ -110,6 +133,7 @@ typedef struct leg_run {
   leg_ctx *c;
   N_Vector *yS, *ySo; /* forward sensitivities and their output copy (ss given, not adjoint) */
   double lmt0[CO_MAX_ACT]; /* musculotendon lengths at t = 0 (the adjoint's dy(0)/dp) */
+  co_legconst k;           /* the model's kernel constants (leg_ctx.k) */
 } leg_run;
 
 /* Set-up of one leg: context, initial state, tolerances, CVODE(S) and its linear solver, and
@@ -135,6 +159,8 @@ static int leg_setup(leg_run *r, const co_model *m, const co_crank *crank, const
     goto done;
   }
   c->m = m;
+  co_legconst_init(m, &r->k, 1);
+  c->k = &r->k;
   c->crank = crank;
   c->opt = opt;
   c->theta_off = leg ? CO_PI : 0.0;
@@ -209,7 +235,11 @@ static int leg_setup(leg_run *r, const co_model *m, const co_crank *crank, const
   CVodeSetErrHandlerFn(mem, err_handler, c);
 #endif
   int flag = CVodeInit(mem, rhs, 0.0, y);
-  if (!flag) flag = CVodeSVtolerances(mem, opt->rtol, atol);
+  c->atolv = NV_DATA_S(atol);
+  c->tol_scale = 1.0;
+  c->spinup = opt->cycles == 0 && !ss && opt->spinup_factor != 1.0;
+  if (!flag)
+    flag = c->spinup ? CVodeWFtolerances(mem, ewt_fn) : CVodeSVtolerances(mem, opt->rtol, atol);
   if (!flag) flag = CVodeSetUserData(mem, c);
   if (!flag) flag = CVodeSetMaxNumSteps(mem, opt->max_steps);
   if (!flag) flag = CVodeSetMaxStep(mem, T / 50.0);
@@ -272,9 +302,51 @@ done:
   return status;
 }
 
-/* Integration of one leg over its output times: the recorded rows, and at the cycle boundaries
- * the analysed cycle's works, energies and mean power (and its gradient with forward
- * sensitivities; the adjoint's comes from the backward pass after this, co_simulate_leg). */
+/* Steady cycles.  Revolution by revolution the leg's state is a fixed-point iteration
+ * x_k = Phi(x_{k-1}) (Phi: one revolution of the ODE), and near the periodic orbit x* a settling
+ * transient shrinks by a factor rho per revolution (the dominant eigenvalue of Phi's Jacobian,
+ * the monodromy matrix).  Then P_k - P* ~ (P_k - P_{k-1}) rho / (1 - rho): the change between
+ * two revolutions overstates the error of the later one by about 1/rho.  Measured at rtol 1e-9
+ * on the circular ring (bench_simulate's revolution table): the foot angle's change shrinks from
+ * 5.4-9.9 deg over the first revolution to 2.3e-4-3.1e-2 deg over the second (rho 2e-5 to 5e-3
+ * at 60-120 rpm), and the power's error with it.
+ *
+ * rho is estimated from the power once three revolutions have run, |P_k - P_{k-1}| /
+ * |P_{k-1} - P_{k-2}|, and, while the foot angle's change d_k is larger than drift_tol, from
+ * d_k / d_{k-1} too, taking the larger.  Below drift_tol the foot angle's change is of the size
+ * of its own integration error at the tolerances of use (1.3e-4 rad over a 90-rpm revolution
+ * at rtol 1e-5), and says nothing.  The foot angle alone is not enough: on some designs it
+ * settles within a revolution while the power's transient shrinks only 12-60x
+ * (tools/path_accuracy.py, 120 rpm); and a transient of two modes can look fast over the first
+ * three revolutions and slow after (a 120-rpm design whose power changed by 28 %, 0.23 % and
+ * 0.11 % over its second to fourth: its foot angle's changes show the slow mode).  NAN before
+ * three revolutions. */
+static double cycle_contraction(const co_simopts *opt, double pb, double pprev, double pprev2,
+                                double db, double dprev) {
+  if (!isfinite(pprev2) || pprev == pprev2) return NAN;
+  double rho = fabs((pb - pprev) / (pprev - pprev2));
+  if (isfinite(dprev) && dprev != 0.0 && fabs(db) > opt->drift_tol)
+    rho = fmax(rho, fabs(db / dprev));
+  return rho;
+}
+
+/* Settled (co_model.h, cycle_tol): the foot angle's change |d_k| <= drift_tol, and the error
+ * of P_k, estimated as e_k = |P_k - P_{k-1}| x max(rho / (1 - rho), contraction_max) where
+ * rho <= contraction_max and as |P_k - P_{k-1}| otherwise (two revolutions agree), within
+ * cycle_tol |P_k|.  The extrapolation is trusted over one factor contraction_max at most:
+ * without that floor the two-mode design above passed at its third revolution, 8e-4 from its
+ * periodic power. */
+static int cycle_settled(const co_simopts *opt, double pb, double pprev, double db, double rho) {
+  if (!isfinite(pprev) || fabs(db) > opt->drift_tol) return 0;
+  double e = fabs(pb - pprev);
+  if (rho <= opt->contraction_max) e *= fmax(rho / (1.0 - rho), opt->contraction_max);
+  return e <= opt->cycle_tol * fabs(pb);
+}
+
+/* Integration of one leg over its output times: the recorded rows (row k at rec + k width), and
+ * at the cycle boundaries the analysed cycle's works, energies and mean power (and its gradient
+ * with forward sensitivities; the adjoint's comes from the backward pass after this,
+ * co_simulate_leg). */
 static int leg_run_cycles(leg_run *r, const co_model *m, const co_crank *crank,
                           const co_simopts *opt, int leg, int extra_half, double *rec,
                           co_simresult *res, const sens_setup *ss, co_sensresult *sres,
@@ -293,7 +365,6 @@ static int leg_run_cycles(leg_run *r, const co_model *m, const co_crank *crank,
    * cycle is the difference of two consecutive boundaries. */
   const int spc = opt->samples_per_cycle;
   const int steady = opt->cycles == 0;
-  const int nrec = spc > 0 ? co_rec_rows(opt) : 0;
   const int width = CO_REC_WIDTH(na);
   /* first boundary output: without records, a fixed count looks at the last two revolutions
    * only (the analysed one, and the one before for drift_decay) */
@@ -301,7 +372,7 @@ static int leg_run_cycles(leg_run *r, const co_model *m, const co_crank *crank,
   const int extra = (rec && spc > 0 && extra_half) ? spc / 2 : 0;
   double wprev[CO_MAX_ACT + 2] = {0}, wcur[CO_MAX_ACT + 2] = {0};
   double sprev[CO_NSENS] = {0}, scur[CO_NSENS] = {0};
-  double eprev = 0.0, pprev = NAN, bprev = 0.0, dprev = NAN;
+  double eprev = 0.0, pprev = NAN, pprev2 = NAN, bprev = 0.0, dprev = NAN;
   int have_prev = 0, b_end = -1;
   for (int k = 0;; k++) {
     const int b = spc > 0 ? k / spc : b0 + k;
@@ -310,6 +381,8 @@ static int leg_run_cycles(leg_run *r, const co_model *m, const co_crank *crank,
     const double tout = spc > 0 ? k * T / spc : b * T;
     sunrealtype tret = 0.0;
     if (tout > 0.0) {
+      /* the spin-up revolution's tolerances (ewt_fn): the first revolution, up to t = T */
+      c->tol_scale = (c->spinup && tout <= T) ? opt->spinup_factor : 1.0;
       flag = adj ? co_adjoint_step(c, mem, tout, y, &tret)
                  : CVode(mem, tout, y, &tret, CV_NORMAL);
       if (flag < 0) {
@@ -357,7 +430,7 @@ static int leg_run_cycles(leg_run *r, const co_model *m, const co_crank *crank,
     }
     res->warn_pennation += c->out.warn_pennation;
     res->warn_lm += c->out.warn_lm;
-    if (rec && spc > 0) record_row(m, &ink, yv, &c->out, rec + ((size_t)leg * nrec + k) * width);
+    if (rec && spc > 0) record_row(m, &ink, yv, &c->out, rec + (size_t)k * width);
     if (!at_boundary || b_end >= 0) continue;
     wcur[0] = yv[2 + 2 * na];
     wcur[1] = yv[3 + 2 * na];
@@ -368,8 +441,8 @@ static int leg_run_cycles(leg_run *r, const co_model *m, const co_crank *crank,
     if (have_prev) {
       const double pb = (wcur[0] - wprev[0]) / T;
       const double db = yv[0] - bprev; /* the foot angle's change over the revolution */
-      const int conv = isfinite(pprev) && fabs(pb - pprev) <= opt->cycle_tol * fabs(pb) &&
-                       fabs(db) <= opt->drift_tol;
+      const double rho = cycle_contraction(opt, pb, pprev, pprev2, db, dprev);
+      const int conv = cycle_settled(opt, pb, pprev, db, rho);
       const int done = steady ? ((b >= opt->cycles_min && conv) || b >= opt->cycles_max)
                               : (b >= opt->cycles);
       if (done) {
@@ -377,6 +450,7 @@ static int leg_run_cycles(leg_run *r, const co_model *m, const co_crank *crank,
         res->cycles[leg] = b;
         res->steady[leg] = steady ? conv : 1;
         res->drift[leg] = db;
+        res->contraction[leg] = rho;
         /* beyond drift_max and not shrinking like a settling transient (the revolution
          * before's change, when there was one, times drift_decay): not periodic */
         if (!(fabs(db) <= opt->drift_max) &&
@@ -400,6 +474,7 @@ static int leg_run_cycles(leg_run *r, const co_model *m, const co_crank *crank,
         if (spc == 0 || extra == 0) break;
         continue;
       }
+      pprev2 = pprev;
       pprev = pb;
       dprev = db;
     }
@@ -471,9 +546,22 @@ int co_simulate_leg(const co_model *m, const co_crank *crank, const co_simopts *
                     double left_phase, int extra_half, double *rec, co_simresult *res,
                     const sens_setup *ss, co_sensresult *sres, char *err, size_t errsz) {
   leg_run r;
+  const long wpen = res->warn_pennation, wlm = res->warn_lm;
   int status = leg_setup(&r, m, crank, opt, leg, left_phase, ss, err, errsz);
   if (!status)
     status = leg_run_cycles(&r, m, crank, opt, leg, extra_half, rec, res, ss, sres, err, errsz);
+  if (status == CO_ERR_CVODE && r.c && r.c->spinup && res->fail_t <= crank->period) {
+    /* the integration failed in the spin-up revolution: once more without it (its looser
+     * tolerances carried one of 150 random 60-rpm designs, of negative power, into a region
+     * where CVODE fails; tools/path_accuracy.py) */
+    leg_free(&r, ss);
+    co_simopts o1 = *opt;
+    o1.spinup_factor = 1.0;
+    res->warn_pennation = wpen;
+    res->warn_lm = wlm;
+    return co_simulate_leg(m, crank, &o1, leg, left_phase, extra_half, rec, res, ss, sres, err,
+                           errsz);
+  }
   if (!status) leg_statistics(&r, m, opt, leg, res, ss, sres);
   if (!status && ss && ss->adjoint) { /* the backward pass (after the forward counters) */
     status = co_adjoint_gradient(r.mem, r.c, ss, r.lmt0, r.y, res->cycles[leg], sres, leg, err,
@@ -514,6 +602,7 @@ void co_left_from_right(const co_model *m, const co_simopts *opt, co_simresult *
   res->cycles[1] = res->cycles[0];
   res->steady[1] = res->steady[0];
   res->drift[1] = res->drift[0];
+  res->contraction[1] = res->contraction[0];
   const int spc = opt->samples_per_cycle;
   if (rec && spc > 0) {
     const int nrec = co_rec_rows(opt), width = CO_REC_WIDTH(m->nact);
@@ -557,7 +646,10 @@ int co_simulate(const co_model *m, const co_ring *ring, const co_simopts *opt, d
        * in steady mode its own test is reported in res->steady[1] */
       co_simopts o1 = *opt;
       if (o1.cycles == 0) o1.cycles_min = o1.cycles_max = res->cycles[0];
-      st = co_simulate_leg(m, crank, &o1, 1, left_phase, 0, rec, res, NULL, NULL, err, errsz);
+      /* its rows go to the left leg's block of the record, laid out by the options as given
+       * (co_rec_rows(opt), not o1's) */
+      double *rec1 = rec ? rec + (size_t)co_rec_rows(opt) * CO_REC_WIDTH(m->nact) : NULL;
+      st = co_simulate_leg(m, crank, &o1, 1, left_phase, 0, rec1, res, NULL, NULL, err, errsz);
     }
     res->legs_integrated = one ? 1 : 2;
   }

@@ -54,6 +54,7 @@ static void merge_leg(const leg_job *j, co_simresult *res, co_sensresult *sres) 
   res->cycles[l] = r->cycles[l];
   res->steady[l] = r->steady[l];
   res->drift[l] = r->drift[l];
+  res->contraction[l] = r->contraction[l];
   res->warn_pennation += r->warn_pennation;
   res->warn_lm += r->warn_lm;
   memcpy(sres->leg_grad[l], j->sres.leg_grad[l], sizeof sres->leg_grad[l]);

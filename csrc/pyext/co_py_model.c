@@ -368,7 +368,9 @@ static PyObject *Model_leg_eval(ModelObject *self, PyObject *args) {
     Py_DECREF(y);
     return NULL;
   }
-  co_legin in = {v[0], v[1], v[2], v[3], exc, NULL};
+  co_legconst kc; /* the kernel constants, as a simulation holds them */
+  co_legconst_init(self->m, &kc, 0);
+  co_legin in = {v[0], v[1], v[2], v[3], exc, NULL, &kc};
   co_legout *out = (co_legout *)PyMem_RawMalloc(sizeof(co_legout));
   PyArrayObject *yd = new_array1d(ny);
   if (!out || !yd) {
@@ -457,7 +459,9 @@ static PyObject *Model_rhs_time(ModelObject *self, PyObject *args) {
     Py_DECREF(y);
     return PyErr_NoMemory();
   }
-  co_legin in = {v[0], v[1], v[2], v[3], exc, NULL};
+  co_legconst kc; /* the kernel constants, as a simulation holds them */
+  co_legconst_init(self->m, &kc, 1);
+  co_legin in = {v[0], v[1], v[2], v[3], exc, NULL, &kc};
   const double *yp = PyArray_DATA(y);
   double dt;
   Py_BEGIN_ALLOW_THREADS struct timespec t0, t1;

@@ -95,7 +95,9 @@ class SimResult:
     ``workspace_bytes`` per leg, CVODE's own count plus chainopt's allocations, and
     ``crank_table_bytes``; the legs integrate one after the other; ``drift_deg`` per leg, the
     change of the foot angle over the analysed revolution, 0 for a periodic motion: steady
-    cycles settle only once it is within ``_core.SIMOPT_DEFAULTS["drift_tol"]``).
+    cycles settle only once it is within ``_core.SIMOPT_DEFAULTS["drift_tol"]``;
+    ``contraction`` per leg, the settling transient's estimated factor per revolution at the
+    analysed one, NaN where it could not be estimated).
 
     Series (n samples): ``time``, ``crank_angle`` (right crank, unwrapped), ``crank_velocity``,
     ``crank_acceleration``, ``crank_torque`` and ``crank_power`` (both legs),
@@ -231,12 +233,14 @@ SIMOPT_DEFAULTS = dict(_core.SIMOPT_DEFAULTS)
 #: CVODE rtol = atol of simulate, the optimizers' evaluations and studies (the C default)
 DEFAULT_RTOL = SIMOPT_DEFAULTS["rtol"]
 #: ``cycles="steady"``: (fewest, most revolutions, tolerance): revolutions are integrated until
-#: the mean powers of the last two agree to ``tolerance`` of the last, |P_k - P_(k-1)| <=
-#: tol |P_k|, and the last is analysed (the C defaults cycles_min, cycles_max, cycle_tol).
-#: Measured (``tools/path_accuracy.py``, docs/model.md "Integration"): at rtol 1e-5 a tolerance
-#: of 1e-4 stops after 3-4 revolutions on the bench cases and stays within the integration
-#: error of the paper's 4 revolutions; 2e-5 is below the revolution-to-revolution scatter of
-#: the integration at rtol 1e-5, runs more revolutions and often to the cap.
+#: the mean power of the last is estimated to be within ``tolerance`` of the periodic value, and
+#: the last is analysed (the C defaults cycles_min, cycles_max, cycle_tol).  The estimate is the
+#: change from the revolution before, |P_k - P_(k-1)|, shrunk by the transient's measured
+#: contraction per revolution rho (from the third revolution, rho <= 0.1: by max(rho / (1 - rho),
+#: 0.1)); docs/model.md "Integration".  Measured (``tools/path_accuracy.py``): at rtol 1e-5 the
+#: circle settles after 3 revolutions at 60, 90 and 120 rpm, within the integration error of the
+#: paper's 4 revolutions; a tolerance of 2e-5 is below the revolution-to-revolution scatter of
+#: the integration at rtol 1e-5 and runs to the cap more often.
 STEADY_CYCLES = (SIMOPT_DEFAULTS["cycles_min"], SIMOPT_DEFAULTS["cycles_max"],
                  SIMOPT_DEFAULTS["cycle_tol"])
 #: the default ``cycles``: "steady" (the C default cycles = 0), or the C default count
@@ -305,9 +309,10 @@ def simulate(rider: Rider, ring: Chainring, excitation: Excitation | None = None
     ``stats["steady"]`` whether it settled), or a number of revolutions (the paper's path: 4);
     ``legs``: ``"auto"`` (default: one leg where the symmetry holds and, in steady mode, the
     power settled, :data:`LEGS`; ``stats["legs_integrated"]`` says which) or ``"both"``.  With
-    the defaults a simulation runs at most the paper's 4 revolutions, and where the power has not
-    settled by then it is the paper's path; the paper's path itself is ``cycles=4,
-    legs="both"``; ``mode``
+    the defaults a simulation runs at most the paper's 4 revolutions (the first of them at 10x
+    looser tolerances, a spin-up toward the periodic motion), and where the power has not
+    settled by then both legs are integrated over the 4; the paper's path itself is
+    ``cycles=4, legs="both"``; ``mode``
     effective-radius definition ('chainline' or 'paper'); ``rtol``, ``atol`` CVODE tolerances
     (atol on angles [rad], activations and normalized fiber lengths; x10 on rates, x1000 on work
     integrals [J]), each at most :data:`RTOL_MAX` / :data:`ATOL_MAX` = 1e-4; ``linear_solver``
@@ -394,6 +399,7 @@ def simulate(rider: Rider, ring: Chainring, excitation: Excitation | None = None
     stats["legs_integrated"] = info["legs_integrated"]
     # the foot angle's change over the analysed revolution (0 for a periodic motion)
     stats["drift_deg"] = tuple(math.degrees(v) for v in info["drift"])
+    stats["contraction"] = tuple(info["contraction"])
     if ccode == 0 and steady is not None and not all(stats["steady"]):
         legs_off = " and ".join(n for n, ok in zip(("right", "left"), stats["steady"]) if not ok)
         warnings.warn(f"the {legs_off} leg's motion had not settled (mean crank power to "

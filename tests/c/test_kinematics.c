@@ -102,11 +102,11 @@ static void test_rates(void) {
     /* the admissible direction g = dq/dbeta at fixed crank, and qdd0: the accelerations at zero
      * foot acceleration, from the rates along a motion at constant omega and beta_d */
     kin k, kp, km;
-    CHECK(co_kinematics(&model, th, omega, 0.0, beta, beta_d, &k) == 0);
+    CHECK(co_kinematics(&model, NULL, th, omega, 0.0, beta, beta_d, &k) == 0);
     for (int j = 0; j < 3; j++) CHECK_CLOSE(k.g[j], (qb[j] - qc[j]) / (2 * h), 1e-7);
     const double dt = 1e-6;
-    co_kinematics(&model, th + omega * dt, omega, 0.0, beta + beta_d * dt, beta_d, &kp);
-    co_kinematics(&model, th - omega * dt, omega, 0.0, beta - beta_d * dt, beta_d, &km);
+    co_kinematics(&model, NULL, th + omega * dt, omega, 0.0, beta + beta_d * dt, beta_d, &kp);
+    co_kinematics(&model, NULL, th - omega * dt, omega, 0.0, beta - beta_d * dt, beta_d, &km);
     for (int j = 0; j < 3; j++)
       CHECK_CLOSE(k.qdd0[j], (kp.qd[j] - km.qd[j]) / (2 * dt), 1e-5 * (1.0 + fabs(k.qdd0[j])));
   }
@@ -143,10 +143,58 @@ static void test_points(void) {
   model.hip[0] = model.hip[1] = 0.0;
 }
 
+/* The knee angle's start table (co_knee_table, co_legconst.kq): the loop closure started from
+ * it gives the cold solve's pose, over the crank circle and a band of foot angles, to 1e-13
+ * rad (measured: 8.9e-16); the table's own interpolant is within 1e-5 rad of the solution
+ * between its nodes short of the straight knee (measured: below 1e-7 over the first 54 of its
+ * 64 intervals, growing to 3.6e-6 at the 60th as dqk/dr grows; the Newton steps after it make
+ * the rest); the domain limits are the cold solve's. */
+static void test_knee_table(void) {
+  co_legconst kc;
+  co_legconst_init(&model, &kc, 1);
+  CHECK(kc.nk == CO_KNEE_NODES);
+  CHECK(kc.r_hi > kc.r_lo);
+  double worst = 0.0;
+  int n = 0;
+  for (int it = 0; it < 72; it++) {
+    for (int ib = 0; ib < 9; ib++) {
+      const double th = it * CO_TEST_PI / 36, beta = -0.6 + 0.15 * ib;
+      kin a, b;
+      const int sa = co_kinematics(&model, NULL, th, 9.0, 2.0, beta, -1.0, &a);
+      const int sb = co_kinematics(&model, &kc, th, 9.0, 2.0, beta, -1.0, &b);
+      CHECK(sa == sb);
+      if (sa) continue;
+      n++;
+      for (int j = 0; j < 3; j++) {
+        CHECK_CLOSE(b.q[j], a.q[j], 1e-13);
+        CHECK_CLOSE(b.qd[j], a.qd[j], 1e-11 * (1.0 + fabs(a.qd[j])));
+        CHECK_CLOSE(b.qdd0[j], a.qdd0[j], 1e-10 * (1.0 + fabs(a.qdd0[j])));
+      }
+      if (fabs(a.q[1] - b.q[1]) > worst) worst = fabs(a.q[1] - b.q[1]);
+    }
+  }
+  CHECK(n > 300);
+  /* the interpolant alone, between the nodes, away from the straight knee */
+  for (int j = 0; j + 1 < kc.nk - 4; j++) {
+    const double r = kc.r_lo + (j + 0.5) * kc.dr;
+    double w[2], dw[2], o[2], od[2], odd[2];
+    const double t = 0.5, t2 = t * t, t3 = t2 * t;
+    const double x = (2 * t3 - 3 * t2 + 1) * kc.kq[j] + (t3 - 2 * t2 + t) * kc.dr * kc.kdq[j] +
+                     (-2 * t3 + 3 * t2) * kc.kq[j + 1] + (t3 - t2) * kc.dr * kc.kdq[j + 1];
+    co_knee_w(&model, x, w, dw, o, od, odd);
+    /* |r(x) - r| / (dr/dqk) is the angle error to first order */
+    const double wdw = w[0] * dw[0] + w[1] * dw[1];
+    const double err = fabs(hypot(w[0], w[1]) - r) * hypot(w[0], w[1]) / wdw;
+    CHECK(err < 1e-5);
+  }
+  printf("knee table: %d poses, largest knee-angle difference %.2e rad\n", n, worst);
+}
+
 int main(void) {
   setup();
   test_closure();
   test_rates();
   test_points();
+  test_knee_table();
   return co_test_report("test_kinematics");
 }

@@ -283,12 +283,31 @@ typedef struct co_legout {
 } co_legout;
 
 /* Crank and excitation inputs of one leg. */
+/* Constants of the muscle kernels that depend on the model alone (co_legconst_init), computed
+ * once per simulation instead of in every right-hand side: sin and cos of the largest
+ * pennation angle, the tendon curve's exponent and toe-region values, and per actuator the
+ * fiber's constant height l_opt sin(alpha0). */
+#define CO_KNEE_NODES 65 /* nodes of the knee angle's start table (co_kinematics.c) */
+typedef struct co_legconst {
+  double smax, cmax;        /* sin, cos of pennation_max */
+  double kt, toe_e1, toe_f1, toe_hg1; /* co_tendon_force's kT and its toe-region constants */
+  double h[CO_MAX_ACT];     /* l_opt sin(alpha0) [m] */
+  double ct, st;            /* cos, sin of pelvis_tilt */
+  /* the knee angle of the loop closure against the hip-ankle distance r (co_kinematics.c):
+   * nk nodes r_lo + j dr, the angle and its derivative there; nk = 0: no table */
+  int nk;
+  double r_lo, r_hi, dr, kq[CO_KNEE_NODES], kdq[CO_KNEE_NODES];
+} co_legconst;
+/* the constants of model m; knee_table: also the knee angle's start table (65 loop closures) */
+void co_legconst_init(const co_model *m, co_legconst *k, int knee_table);
+
 typedef struct co_legin {
   double theta, omega, alpha;   /* crank angle of this leg's crank (0 = its TDC) */
   double phase;                 /* time / period of this leg's excitation pattern */
   const double *exc;            /* CO_NEXC excitation parameters */
   double *wfib; /* per actuator: the last fiber solve's w = asinh(d2 v + d3) (co_muscle_state),
                  * the next one's start, NaN for a cold start; NULL: every solve starts cold */
+  const co_legconst *k; /* the model's kernel constants; NULL: computed in each call */
 } co_legin;
 
 /* Evaluate ydot (may be NULL) and outputs (may be NULL).  Returns 0, or a positive code if the
@@ -384,7 +403,13 @@ double co_muscle_equilibrium(const co_model *m, int k, double a, double lmt);
   X(cycles_max, int, INT, 4, 2, 1000, CC, opt->cycles == 0, NONE,                              \
     "steady cycles: most revolutions (>= cycles_min)")                                        \
   X(cycle_tol, double, REAL, 1e-4, 0.0, 1.0, OO, opt->cycles == 0, NONE,                       \
-    "steady cycles: relative change of the mean power")                                       \
+    "steady cycles: the mean power's estimated relative error (co_simulate.c, cycle_settled)")                                       \
+  X(contraction_max, double, REAL, 0.1, 0.0, 1.0, CO, opt->cycles == 0, NONE,                \
+    "steady cycles: largest factor per revolution of a transient judged by what is left of "   \
+    "it (co_simulate.c, cycle_settled)")                                                       \
+  X(spinup_factor, double, REAL, 10.0, 1.0, 1000.0, CC, opt->cycles == 0, NONE,               \
+    "steady cycles: the first revolution's tolerances x this (a spin-up toward the periodic "  \
+    "orbit; 1: none)")                                                                          \
   X(one_leg, int, INT, 1, 0, 1, CC, 1, ALL,                                                    \
     "1 (default): integrate one leg where the legs' symmetry holds; 0: both legs")              \
   X(drift_tol, double, REAL, 2e-4, 0.0, HUGE_VAL, CC, 1, ALL,                                  \
@@ -486,6 +511,8 @@ typedef struct co_simresult {
   int steady[2];                   /* 1 if the steady-cycle test held (always 1 when fixed) */
   double drift[2];                 /* change of the foot angle beta over the analysed
                                       revolution [rad]: 0 for a periodic motion */
+  double contraction[2];           /* steady cycles: the settling transient's estimated factor
+                                      per revolution at the analysed one (NAN: not estimated) */
   int legs_integrated;             /* 2, or 1 when the left leg was taken from the right */
 } co_simresult;
 
