@@ -25,11 +25,11 @@ double co_muscle_fl_active(double l, double *dfl) {
   double f = 0.0, df = 0.0;
   for (int i = 0; i < 3; i++) {
     const double b1 = FL_B[i][0], b2 = FL_B[i][1], b3 = FL_B[i][2], b4 = FL_B[i][3];
-    const double den = b3 + b4 * l;
-    const double x = (l - b2) / den;
+    const double iden = 1.0 / (b3 + b4 * l);
+    const double x = (l - b2) * iden;
     const double e = b1 * exp(-0.5 * x * x);
     f += e;
-    df += e * (-x) * (b3 + b4 * b2) / (den * den);
+    df += e * (-x) * (b3 + b4 * b2) * (iden * iden);
   }
   if (dfl) *dfl = df;
   return f;
@@ -320,9 +320,10 @@ void co_muscle_state_k(const co_model *m, const co_legconst *k, int i, double a,
   o->cosa = cosa;
   o->dft_dlm = ac->f0 * dfT * dltn_dlm;
   o->dft_dlmt = ac->f0 * dfT * dltn_dlmt;
-  o->dv_da = -dphi_da / dphi;
-  o->dv_dlm = -dphi_dlm / dphi;
-  o->dv_dlmt = dtarget_dlmt / dphi;
+  const double idphi = 1.0 / dphi;
+  o->dv_da = -dphi_da * idphi;
+  o->dv_dlm = -dphi_dlm * idphi;
+  o->dv_dlmt = dtarget_dlmt * idphi;
 }
 
 /* The fiber velocity of De Groote's curve: the root of A f_V(v) + beta v = target, returned
@@ -363,9 +364,10 @@ static double fiber_velocity_degroote(double A, double beta, double target, doub
     }
   }
   double wl = -HUGE_VAL, wh = HUGE_VAL;
+  const double bd2 = beta / d2;
   for (int it = 0; it < 60; it++) {
-    const double F = A * (d1 * w + d4) + beta * (sh - d3) / d2 - target;
-    const double dF = A * d1 + beta * ch / d2;
+    const double F = A * (d1 * w + d4) + bd2 * (sh - d3) - target;
+    const double dF = A * d1 + bd2 * ch;
     const double step = -F / dF;
     if (fabs(step) <= 1e-12 * (1.0 + fabs(w))) {
       /* the last step's sinh and cosh by their Taylor expansion: the step is at most 1e-12

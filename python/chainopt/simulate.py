@@ -424,11 +424,15 @@ def simulate(rider: Rider, ring: Chainring, excitation: Excitation | None = None
     def s(name):
         """Scalar channel `name` of both legs: (n, 2), or (n, 2, width)."""
         k, w = _SC[name]
+        if n == 0:  # record=False: empty series, built directly
+            return np.empty((0, 2) if w == 1 else (0, 2, w))
         return tl(rec[:, :, k] if w == 1 else rec[:, :, k:k + w])
 
     def act(name):
         """Per-actuator channel `name`: (n, 2, nact), or (n, 2, nact, width)."""
         k, w = _AC[name]
+        if n == 0:
+            return np.empty((0, 2, na) if w == 1 else (0, 2, na, w))
         idx = NS + NA * np.arange(na)[:, None] + k + np.arange(w)[None, :]
         a = rec[:, :, idx]  # (2, n, na, w)
         return tl(a[..., 0] if w == 1 else a)
