@@ -125,10 +125,11 @@ def test_the_foot_angle_must_return_for_a_steady_revolution(rider):
 @pytest.mark.parametrize("rpm", [60, 90, 120])
 def test_steady_cycles_estimate_what_is_left_of_the_transient(rider, rpm):
     """The settling test judges the last revolution's power by its change from the one before
-    shrunk by the transient's measured contraction per revolution.  On the circle at rtol 1e-8
-    the power changes by 1e-4 to 1.5e-4 of itself from revolution 2 to 3 at 90 and 120 rpm (more
-    than the tolerance 1e-4) while the transient shrinks about 200x a revolution: 3 revolutions
-    settle, with the estimated factor reported.  Measured against 8 revolutions at rtol 1e-9:
+    shrunk by the transient's measured contraction per revolution.  On the circle at rtol 1e-9
+    the second revolution's power is 1.4e-4 and 2.0e-4 from the periodic value at 90 and 120 rpm
+    (so the change from the second to the third is more than the tolerance 1e-4) while the
+    transient shrinks about 200x a revolution: 3 revolutions settle, with the estimated factor
+    reported.  Measured against 8 revolutions at rtol 1e-9:
     1.4e-7, 6.0e-7 and 1.4e-6 at 60, 90 and 120 rpm; the bound is ten times the largest."""
     ring = Chainring.circular()
     ref = simulate(rider, ring, cadence_rpm=rpm, cycles=8, rtol=1e-9, atol=1e-9,

@@ -105,7 +105,7 @@ static void record_row(const co_model *m, const co_legin *in, const double *y, c
  * c->tol_scale, which the driver sets per output interval (spinup_factor over the first
  * revolution, 1 after it).  The first revolution only carries the state from its guess toward
  * the periodic orbit, where the settling test and the analysed revolution come later; at 10x
- * looser tolerances it takes 14-17 % fewer steps of the run (bench_simulate), and the state it
+ * looser tolerances the circle's runs take 12-17 % fewer steps at 60-120 rpm, and the state it
  * hands on is off the orbit by less than the transient the second revolution removes anyway.
  * A tolerance changed with CVodeSVtolerances between CVode calls is not usable in SUNDIALS 6.4
  * (the weight function's data pointer is reset until the next CVodeInit), hence this. */
@@ -552,8 +552,8 @@ int co_simulate_leg(const co_model *m, const co_crank *crank, const co_simopts *
     status = leg_run_cycles(&r, m, crank, opt, leg, extra_half, rec, res, ss, sres, err, errsz);
   if (status == CO_ERR_CVODE && r.c && r.c->spinup && res->fail_t <= crank->period) {
     /* the integration failed in the spin-up revolution: once more without it (its looser
-     * tolerances carried one of 150 random 60-rpm designs, of negative power, into a region
-     * where CVODE fails; tools/path_accuracy.py) */
+     * tolerances carried one of tools/path_accuracy.py's 50 random 60-rpm designs in the
+     * design box, one of negative power, into a region where CVODE fails) */
     leg_free(&r, ss);
     co_simopts o1 = *opt;
     o1.spinup_factor = 1.0;
