@@ -31,8 +31,12 @@ static int leg_muscles(const co_model *m, const co_legin *in, const double *y, c
                        int *wlm) {
   const int na = m->nact;
   /* one excitation per group (eq. 1), shared by the group's actuators */
-  double ug[CO_NGROUP];
-  for (int g = 0; g < CO_NGROUP; g++) ug[g] = co_excitation(in->exc + 4 * g, in->phase);
+  double ugl[CO_NGROUP];
+  const double *ug = in->ug;
+  if (!ug) {
+    for (int g = 0; g < CO_NGROUP; g++) ugl[g] = co_excitation(in->exc + 4 * g, in->phase);
+    ug = ugl;
+  }
   for (int i = 0; i < na; i++) {
     const co_actuator *ac = &m->act[i];
     const double u = ug[ac->group];

@@ -18,6 +18,15 @@
 
 struct leg_sens;
 
+/* The leg's inputs at the last time asked for (co_leg_input): CVODE evaluates the right-hand
+ * side several times at one t (the Newton iterations of a step, the Jacobian's difference
+ * columns), and the crank table and the ten excitations depend on t alone. */
+typedef struct leg_input_cache {
+  double t, theta, omega, alpha, phase;
+  double ug[CO_NGROUP];
+  int valid;
+} leg_input_cache;
+
 typedef struct leg_ctx {
   const co_model *m;
   const co_crank *crank;
@@ -35,6 +44,7 @@ typedef struct leg_ctx {
   double *wfib;        /* na warm starts of the fiber solves (co_legin.wfib); NULL: cold starts */
   co_legout out;
   const co_legconst *k;  /* the model's kernel constants (co_legin.k; in the leg's leg_run) */
+  leg_input_cache *ic;   /* the inputs at the last t (co_leg_input; in the leg's leg_run) */
   struct leg_sens *sens; /* forward sensitivities (co_simulate_sens), NULL otherwise */
   int adj_ncheck;        /* checkpoints of the adjoint's forward pass (co_adjoint_step) */
   int adj_nd;            /* steps between the adjoint's checkpoints (co_adjoint_init) */

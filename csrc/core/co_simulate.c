@@ -34,15 +34,25 @@
 #include "co_util.h"
 
 void co_leg_input(const leg_ctx *c, double t, co_legin *in) {
-  double th, w, al;
-  co_crank_at_time(c->crank, t, &th, &w, &al);
-  in->theta = th + c->theta_off;
-  in->omega = w;
-  in->alpha = al;
-  in->phase = t / c->crank->period + c->phase_off;
-  in->exc = c->opt->exc;
-  in->wfib = c->wfib;
-  in->k = c->k;
+  leg_input_cache *ic = c->ic;
+  if (!ic || !ic->valid || ic->t != t) {
+    double th, w, al;
+    co_crank_at_time(c->crank, t, &th, &w, &al);
+    const double phase = t / c->crank->period + c->phase_off;
+    if (!ic) { /* no cache: the inputs alone, the excitations in co_leg_eval */
+      *in = (co_legin){th + c->theta_off, w, al, phase, c->opt->exc, c->wfib, c->k, NULL};
+      return;
+    }
+    ic->t = t;
+    ic->theta = th + c->theta_off;
+    ic->omega = w;
+    ic->alpha = al;
+    ic->phase = phase;
+    for (int g = 0; g < CO_NGROUP; g++) ic->ug[g] = co_excitation(c->opt->exc + 4 * g, phase);
+    ic->valid = 1;
+  }
+  *in = (co_legin){ic->theta, ic->omega, ic->alpha, ic->phase, c->opt->exc, c->wfib, c->k,
+                   ic->ug};
 }
 
 static int rhs(sunrealtype t, N_Vector y, N_Vector ydot, void *ud) {
@@ -134,6 +144,7 @@ typedef struct leg_run {
   N_Vector *yS, *ySo; /* forward sensitivities and their output copy (ss given, not adjoint) */
   double lmt0[CO_MAX_ACT]; /* musculotendon lengths at t = 0 (the adjoint's dy(0)/dp) */
   co_legconst k;           /* the model's kernel constants (leg_ctx.k) */
+  leg_input_cache ic;      /* the inputs at the last t (leg_ctx.ic) */
 } leg_run;
 
 /* Set-up of one leg: context, initial state, tolerances, CVODE(S) and its linear solver, and
@@ -161,6 +172,7 @@ static int leg_setup(leg_run *r, const co_model *m, const co_crank *crank, const
   c->m = m;
   co_legconst_init(m, &r->k, 1);
   c->k = &r->k;
+  c->ic = &r->ic; /* r->ic.valid = 0 (memset above) */
   c->crank = crank;
   c->opt = opt;
   c->theta_off = leg ? CO_PI : 0.0;

@@ -370,7 +370,7 @@ static PyObject *Model_leg_eval(ModelObject *self, PyObject *args) {
   }
   co_legconst kc; /* the kernel constants, as a simulation holds them */
   co_legconst_init(self->m, &kc, 0);
-  co_legin in = {v[0], v[1], v[2], v[3], exc, NULL, &kc};
+  co_legin in = {v[0], v[1], v[2], v[3], exc, NULL, &kc, NULL};
   co_legout *out = (co_legout *)PyMem_RawMalloc(sizeof(co_legout));
   PyArrayObject *yd = new_array1d(ny);
   if (!out || !yd) {
@@ -461,7 +461,7 @@ static PyObject *Model_rhs_time(ModelObject *self, PyObject *args) {
   }
   co_legconst kc; /* the kernel constants, as a simulation holds them */
   co_legconst_init(self->m, &kc, 1);
-  co_legin in = {v[0], v[1], v[2], v[3], exc, NULL, &kc};
+  co_legin in = {v[0], v[1], v[2], v[3], exc, NULL, &kc, NULL};
   const double *yp = PyArray_DATA(y);
   double dt;
   Py_BEGIN_ALLOW_THREADS struct timespec t0, t1;

@@ -308,6 +308,7 @@ typedef struct co_legin {
   double *wfib; /* per actuator: the last fiber solve's w = asinh(d2 v + d3) (co_muscle_state),
                  * the next one's start, NaN for a cold start; NULL: every solve starts cold */
   const co_legconst *k; /* the model's kernel constants; NULL: computed in each call */
+  const double *ug;     /* CO_NGROUP excitations at `phase` (eq. 1); NULL: computed here */
 } co_legin;
 
 /* Evaluate ydot (may be NULL) and outputs (may be NULL).  Returns 0, or a positive code if the
