@@ -513,7 +513,7 @@ def test_optimal_ring_warm_from_adds_an_anchor_per_arm(rider, monkeypatch):
 
 
 def test_reproduce_continues_outward_from_the_middle_cadence():
-    from chainopt.report import _continuation
+    from chainopt.model_study import continuation_order as _continuation
 
     assert _continuation([60.0, 90.0, 120.0]) == {90.0: None, 120.0: 90.0, 60.0: 90.0}
     assert _continuation([120.0, 60.0, 75.0, 90.0]) == {75.0: None, 90.0: 75.0, 120.0: 90.0,

@@ -13,6 +13,7 @@ import chainopt
 from chainopt import model_study as M
 from chainopt import report, study
 from chainopt.cli import main
+from chainopt.design import DesignSpace
 
 TINY = {"starts": 1, "max_starts": 1, "round_evals": 2, "rtol": 1e-5}
 
@@ -323,3 +324,23 @@ def test_anneal_section_follows_the_ring_over_budgets(ms):
     assert "ends nearer it than the paper's ring" in text
     text = "\n".join(_anneal_lines([near, far], out))
     assert ", away from this model's" in text and "nearer the paper's ring than it" in text
+
+
+def test_other_cadences_continue_from_each_riders_neighbouring_optimum(rider, tmp_path):
+    """Cadence by cadence, the middle one first: at 120 rpm the default rider starts from the
+    effort start and from its own 90-rpm optimum, the alternative from the default rider's
+    120-rpm optimum and from its own 90-rpm optimum (anchors of method "converge")."""
+    out = study.model_sensitivity(rider, alternatives=["default", "tendon5"], cadences=(120, 90),
+                                  rings=("circular",), max_evals=4, cv_options=TINY,
+                                  checkpoint_dir=str(tmp_path / "ck"))
+    runs = {(r["alternative"], r["cadence_rpm"]): r for r in out["runs"]}
+    # reported in the order the cadences were given; run 90 rpm first
+    assert [(r["cadence_rpm"], r["alternative"]) for r in out["runs"]] == [
+        (120.0, "default"), (120.0, "tendon5"), (90.0, "default"), (90.0, "tendon5")]
+    assert "x0" not in runs[("default", 90.0)]["settings"]
+    assert runs[("tendon5", 90.0)]["settings"]["x0"] == runs[("default", 90.0)]["result"]["x"]
+    effort = DesignSpace("circular").effort_start().tolist()
+    assert runs[("default", 120.0)]["settings"]["x0"] == [
+        pytest.approx(effort, abs=0), runs[("default", 90.0)]["result"]["x"]]
+    assert runs[("tendon5", 120.0)]["settings"]["x0"] == [
+        runs[("default", 120.0)]["result"]["x"], runs[("tendon5", 90.0)]["result"]["x"]]

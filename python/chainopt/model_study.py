@@ -195,6 +195,21 @@ def _certified_result(r) -> bool:
     return bool(c.converged) and (c.starts_agreeing or 0) >= CONVERGE["agree"]
 
 
+def continuation_order(cadences) -> dict:
+    """Which cadence each cadence's optimizations continue from: the middle one of the sorted
+    cadences (the lower middle for an even count) from none, every other from its neighbour
+    toward it; {cadence: cadence or None}, in the order they run (chainopt.report.reproduce
+    and :func:`model_sensitivity`)."""
+    cs = sorted(cadences)
+    m = (len(cs) - 1) // 2
+    out = {cs[m]: None}
+    for i in range(m + 1, len(cs)):
+        out[cs[i]] = cs[i - 1]
+    for i in range(m - 1, -1, -1):
+        out[cs[i]] = cs[i + 1]
+    return out
+
+
 def _sensitivity_task(task: dict) -> dict:
     """One re-optimization of the study (a top-level function, for process pools)."""
     from .study import _opt_to_json, start_dict
@@ -207,7 +222,7 @@ def _sensitivity_task(task: dict) -> dict:
                 "cv_options": task["cv_options"], "seed": task["seed"]}
     x0 = task.get("x0")
     if x0 is not None:
-        settings["x0"] = [float(v) for v in x0]
+        settings["x0"] = np.asarray(x0, float).tolist()  # a start, or a row per anchor
     if base and task["resume"] and os.path.exists(base + ".json"):
         with open(base + ".json", encoding="utf-8") as fh:
             saved = json.load(fh)
@@ -283,7 +298,11 @@ def model_sensitivity(rider: Rider | None = None, alternatives=None, cadences=(9
     rider.  Measured on the default rider at 90 rpm: from the effort start the circle needed
     11 starts for 3 to agree (the others ending at 909 W, or where the leg cannot follow); from
     the default's optimum most alternatives agreed within 3-5 starts.  A warm-started run that
-    is not certified is run again from the effort start (``"retry"`` in its record)."""
+    is not certified is run again from the effort start (``"retry"`` in its record).  The
+    cadences run one after the other, the middle one first (:func:`continuation_order`); at
+    each other cadence every rider, the default one too, also starts from its own optimum at
+    the neighbouring cadence (a second anchor of method ``"converge"``; the default rider's
+    first anchor there is the effort start)."""
     from .parallel import map_study
 
     names = list(DEFAULT_ORDER if alternatives is None else alternatives)
@@ -303,13 +322,30 @@ def model_sensitivity(rider: Rider | None = None, alternatives=None, cadences=(9
     if warm_start:
         if BASELINE not in names:
             names.insert(0, BASELINE)
-        first = [task(BASELINE, c, g) for c in cads for g in rings]
-        base_runs = map_study(_sensitivity_task, first, executor=executor, progress=progress)
-        x0 = {(r["cadence_rpm"], r["ring"]): r["result"]["x"] for r in base_runs}
-        rest = [task(n, c, g, x0[(c, g)]) for c in cads for n in names if n != BASELINE
-                for g in rings]
-        runs = base_runs + map_study(_sensitivity_task, rest, executor=executor,
-                                     progress=progress)
+        # cadence by cadence, the middle one first (continuation_order): at the others every
+        # rider also starts from its own optimum at the neighbouring cadence, one more anchor
+        # of method "converge" (at 120 rpm the default rider's circle from full effort alone
+        # agreed on 1010.6 W, from the 90-rpm optimum it reaches 1052.7 W; docs/reproduce)
+        runs, best = [], {}
+        for c, prev in continuation_order(cads).items():
+            def anchors(n, g, first):
+                own = best.get((n, prev, g)) if prev is not None else None
+                if own is None:
+                    return first
+                lead = DesignSpace(g).effort_start() if first is None else first
+                return np.array([lead, own])
+            base = map_study(_sensitivity_task,
+                             [task(BASELINE, c, g, anchors(BASELINE, g, None)) for g in rings],
+                             executor=executor, progress=progress)
+            for r in base:
+                best[(BASELINE, c, r["ring"])] = r["result"]["x"]
+            rest = map_study(_sensitivity_task,
+                             [task(n, c, g, anchors(n, g, best[(BASELINE, c, g)]))
+                              for n in names if n != BASELINE for g in rings],
+                             executor=executor, progress=progress)
+            for r in rest:
+                best[(r["alternative"], c, r["ring"])] = r["result"]["x"]
+            runs += base + rest
     else:
         runs = map_study(_sensitivity_task, [task(n, c, g) for c in cads for n in names
                                              for g in rings],

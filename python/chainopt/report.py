@@ -23,6 +23,7 @@ from . import joint_ranges
 from . import study
 from ._checkpoint import atomic_write_text
 from .chainring import Chainring
+from .model_study import continuation_order
 from .rider import Rider
 from .simulate import simulate
 from .study import (PAPER_TABLE1, QUICK_BUDGET, REGIONS, REPRODUCE_BUDGET,  # noqa: F401
@@ -96,20 +97,6 @@ def _reproduce_task(job: dict) -> str:
     return os.path.join(job["ckdir"], f"{job['tag']}.json")
 
 
-def _continuation(cadences) -> dict:
-    """Which cadence each cadence's studies continue from (:func:`reproduce`): the middle one
-    of the sorted cadences (the lower middle for an even count) from none, every other from
-    its neighbour toward it; {cadence: cadence or None}."""
-    cs = sorted(cadences)
-    m = (len(cs) - 1) // 2
-    out = {cs[m]: None}
-    for i in range(m + 1, len(cs)):
-        out[cs[i]] = cs[i - 1]
-    for i in range(m - 1, -1, -1):
-        out[cs[i]] = cs[i + 1]
-    return out
-
-
 def reproduce(rider: Rider | None = None, cadences=(60.0, 90.0, 120.0), *,
               method: str = REPRODUCE_METHOD, max_evals: int = REPRODUCE_BUDGET, seed: int = 0,
               seeds: int | None = None, sensitivity=(0.5, 1.5),
@@ -159,7 +146,7 @@ def reproduce(rider: Rider | None = None, cadences=(60.0, 90.0, 120.0), *,
     # effort) agreed on 1010.6 W and the ellipse's on 1073.7 W (ratio 2.23); from the 60- or
     # 90-rpm circular optimum the circle reaches 1052.7 W.
     converge = method.split(":")[0] == "converge"
-    after = _continuation(cadences) if converge else {}
+    after = continuation_order(cadences) if converge else {}
     tasks = []  # (kind, cadence or factor, rider, tag, seed, tag of the study it continues)
     for k in range(seeds):
         s = seed + 100 * k
