@@ -344,3 +344,19 @@ def test_other_cadences_continue_from_each_riders_neighbouring_optimum(rider, tm
         pytest.approx(effort, abs=0), runs[("default", 90.0)]["result"]["x"]]
     assert runs[("tendon5", 120.0)]["settings"]["x0"] == [
         runs[("default", 120.0)]["result"]["x"], runs[("tendon5", 90.0)]["result"]["x"]]
+
+
+def test_report_commands_name_the_cadence_a_group_continues_from():
+    """A group of cadences without the middle one (60 and 120 rpm with fewer alternatives than
+    at 90) is resumed with 90 rpm named too: else 60 rpm would be the middle of its own command
+    and every run would start from other anchors."""
+    from chainopt._report_model import _reproduce_lines
+
+    runs = [{"cadence_rpm": c, "alternative": a, "ring": "circular"}
+            for c in (60.0, 90.0, 120.0) for a in ("default", "tendon5")]
+    runs += [{"cadence_rpm": 90.0, "alternative": "tendon1", "ring": "circular"}]
+    lines = _reproduce_lines({"runs": runs}, [], [], "ms")
+    assert ("chainopt model-sensitivity --out ms --resume --cadences 60 90 120 --rings circular "
+            "--alternatives default tendon5") in lines
+    assert ("chainopt model-sensitivity --out ms --resume --cadences 90 --rings circular "
+            "--alternatives default tendon5 tendon1") in lines

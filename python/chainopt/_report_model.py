@@ -407,8 +407,10 @@ def _path_lines(paths, anneals) -> list:
 def _reproduce_lines(ms, anneals, paths, out) -> list:
     """The commands that make this report from nothing, or resume it from its checkpoints:
     one ``chainopt model-sensitivity`` per group of cadences that share their alternatives
-    and rings, then ``--report-only``."""
-    from .model_study import DEFAULT_ORDER, RINGS
+    and rings, then ``--report-only``.  A group's command also names the cadences its own
+    continue from (model_study.continuation_order over the study's cadences), so that it runs
+    them in the same order from the same anchors; their saved runs are resumed."""
+    from .model_study import DEFAULT_ORDER, RINGS, continuation_order
 
     grid = {}
     for r in ms["runs"]:
@@ -425,10 +427,16 @@ def _reproduce_lines(ms, anneals, paths, out) -> list:
         budgets.setdefault(float(an["cadence_rpm"]), []).append(int(an.get("max_evals",
                                                                          an.get("nfev"))))
     path_cads = {float(p["cadence_rpm"]) for p in paths}
+    after = continuation_order(list(grid))
     cmds = []
     for (alts, rings), cads in groups.items():
+        named = set(cads)
+        for c in cads:
+            while after.get(c) is not None:
+                c = after[c]
+                named.add(c)
         cmd = f"chainopt model-sensitivity --out {out} --resume --cadences " + " ".join(
-            f"{c:g}" for c in cads)
+            f"{c:g}" for c in sorted(named))
         if rings != tuple(RINGS):
             cmd += " --rings " + " ".join(rings)
         if alts != tuple(DEFAULT_ORDER):
