@@ -132,6 +132,31 @@ static int ewt_fn(N_Vector y, N_Vector w, void *ud) {
   return 0;
 }
 
+/* The weighted root-mean-square norm of CVODE's error and convergence tests (the serial
+ * N_Vector's nvwrmsnorm: sqrt(sum_i (x_i w_i)^2 / n)), with four partial sums: the library's
+ * single running sum is a chain of dependent additions, and this norm is taken several times a
+ * step (7 % of a simulation's time by perf).  The sums' order differs, so the norm differs from
+ * the library's in the last bits. */
+static sunrealtype wrms_norm(N_Vector x, N_Vector w) {
+  const sunindextype n = NV_LENGTH_S(x);
+  const sunrealtype *xd = NV_DATA_S(x), *wd = NV_DATA_S(w);
+  sunrealtype s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+  sunindextype i = 0;
+  for (; i + 4 <= n; i += 4) {
+    const sunrealtype a = xd[i] * wd[i], b = xd[i + 1] * wd[i + 1], c = xd[i + 2] * wd[i + 2],
+                      d = xd[i + 3] * wd[i + 3];
+    s0 += a * a;
+    s1 += b * b;
+    s2 += c * c;
+    s3 += d * d;
+  }
+  for (; i < n; i++) {
+    const sunrealtype a = xd[i] * wd[i];
+    s0 += a * a;
+  }
+  return sqrt(((s0 + s1) + (s2 + s3)) / (sunrealtype)n);
+}
+
 /* One leg's integrator: CVODE(S) memory, vectors, linear solver and the leg context. */
 typedef struct leg_run {
   SUNContext ctx;
@@ -199,6 +224,7 @@ static int leg_setup(leg_run *r, const co_model *m, const co_crank *crank, const
   SUNContext_PushErrHandler(ctx, err_handler, c);
 #endif
   y = N_VNew_Serial(ny, ctx);
+  if (y) y->ops->nvwrmsnorm = wrms_norm; /* CVODE's vectors are clones of y: they share it */
   atol = N_VNew_Serial(ny, ctx);
   if (!y || !atol) {
     status = co_seterr(err, errsz, CO_ERR_NOMEM, "out of memory (N_Vector)");
