@@ -48,11 +48,10 @@ def main():
     args = ap.parse_args()
 
     ref = load_core(args.reference)
-    if args.new:
-        new = load_core(args.new)
-        sys.modules["chainopt._core"] = new
-    import chainopt  # noqa: E402  (after the module swap: chainopt runs on the new build)
-    from chainopt import _core as new  # noqa: E402, F811
+    if args.new:  # chainopt, imported below, then runs on this build
+        sys.modules["chainopt._core"] = load_core(args.new)
+    import chainopt  # noqa: E402
+    from chainopt import _core as new  # noqa: E402
 
     rider, exc = chainopt.Rider.default(), chainopt.Excitation.default()
     spec = rider.spec()

@@ -201,13 +201,20 @@ static double fiber_velocity_rational(int curve, double A, double a, double beta
  * longer a kink in the ODE right-hand side, which roughly halves the integrator's steps at the
  * same accuracy (bench/).  Changed forces: below 0.09 F0, within 0.66 % strain of slack. */
 /* the tendon curve's constants (the function below): kT = ln(1 + 1/c1) / strain at F0 and, for
- * the toe region, e1 = e^(kT dl), f1 = c1 (e1 - 1) and hg1 = 2 dl c1 kT e1 */
-static void tendon_constants(double strain0, double *kt, double *e1, double *f1, double *hg1) {
+ * the toe region, with e1 = e^(kT dl), f1 = c1 (e1 - 1) and hg1 = 2 dl c1 kT e1 */
+static void tendon_constants(double strain0, co_legconst *k) {
   const double c1 = 0.2, dl = CO_TENDON_TOE * strain0;
-  *kt = log(1.0 + 1.0 / c1) / strain0;
-  *e1 = exp(*kt * dl);
-  *f1 = c1 * (*e1 - 1.0);
-  *hg1 = 2.0 * dl * c1 * *kt * *e1;
+  k->kt = log(1.0 + 1.0 / c1) / strain0;
+  const double e1 = exp(k->kt * dl);
+  k->toe_f1 = c1 * (e1 - 1.0);
+  k->toe_hg1 = 2.0 * dl * c1 * k->kt * e1;
+}
+
+/* the constants of co_legconst that do not depend on the actuator */
+static void model_constants(const co_model *m, co_legconst *k) {
+  k->smax = sin(m->pennation_max);
+  k->cmax = cos(m->pennation_max);
+  tendon_constants(m->tendon_strain, k);
 }
 
 static double tendon_force_k(double l, double strain0, const co_legconst *k, double *dft) {
@@ -229,14 +236,12 @@ static double tendon_force_k(double l, double strain0, const co_legconst *k, dou
 
 double co_tendon_force(double l, double strain0, double *dft) {
   co_legconst k;
-  tendon_constants(strain0, &k.kt, &k.toe_e1, &k.toe_f1, &k.toe_hg1);
+  tendon_constants(strain0, &k);
   return tendon_force_k(l, strain0, &k, dft);
 }
 
 void co_muscle_constants(const co_model *m, co_legconst *k) {
-  k->smax = sin(m->pennation_max);
-  k->cmax = cos(m->pennation_max);
-  tendon_constants(m->tendon_strain, &k->kt, &k->toe_e1, &k->toe_f1, &k->toe_hg1);
+  model_constants(m, k);
   for (int i = 0; i < m->nact && i < CO_MAX_ACT; i++)
     k->h[i] = m->act[i].lopt * sin(m->act[i].alpha0);
 }
@@ -254,11 +259,9 @@ static double fiber_velocity_degroote(double A, double beta, double target, doub
 
 void co_muscle_state(const co_model *m, const co_actuator *ac, double a, double lm,
                      double lmt, double *wstart, mus *o) {
-  co_legconst k;
+  co_legconst k; /* this actuator's part of co_muscle_constants */
   const int i = (int)(ac - m->act);
-  k.smax = sin(m->pennation_max);
-  k.cmax = cos(m->pennation_max);
-  tendon_constants(m->tendon_strain, &k.kt, &k.toe_e1, &k.toe_f1, &k.toe_hg1);
+  model_constants(m, &k);
   k.h[i] = ac->lopt * sin(ac->alpha0);
   co_muscle_state_k(m, &k, i, a, lm, lmt, wstart, o);
 }

@@ -327,20 +327,24 @@ def model_sensitivity(rider: Rider | None = None, alternatives=None, cadences=(9
         # of method "converge" (at 120 rpm the default rider's circle from full effort alone
         # agreed on 1010.6 W, from the 90-rpm optimum it reaches 1052.7 W; docs/reproduce)
         runs, best = [], {}
+
+        def anchors(n, prev, g, first):
+            """`first`, then rider n's own optimum at cadence prev if it has one"""
+            own = best.get((n, prev, g)) if prev is not None else None
+            if own is None:
+                return first
+            lead = DesignSpace(g).effort_start() if first is None else first
+            return np.array([lead, own])
+
         for c, prev in continuation_order(cads).items():
-            def anchors(n, g, first):
-                own = best.get((n, prev, g)) if prev is not None else None
-                if own is None:
-                    return first
-                lead = DesignSpace(g).effort_start() if first is None else first
-                return np.array([lead, own])
             base = map_study(_sensitivity_task,
-                             [task(BASELINE, c, g, anchors(BASELINE, g, None)) for g in rings],
+                             [task(BASELINE, c, g, anchors(BASELINE, prev, g, None))
+                              for g in rings],
                              executor=executor, progress=progress)
             for r in base:
                 best[(BASELINE, c, r["ring"])] = r["result"]["x"]
             rest = map_study(_sensitivity_task,
-                             [task(n, c, g, anchors(n, g, best[(BASELINE, c, g)]))
+                             [task(n, c, g, anchors(n, prev, g, best[(BASELINE, c, g)]))
                               for n in names if n != BASELINE for g in rings],
                              executor=executor, progress=progress)
             for r in rest:

@@ -290,7 +290,7 @@ typedef struct co_legout {
 #define CO_KNEE_NODES 65 /* nodes of the knee angle's start table (co_kinematics.c) */
 typedef struct co_legconst {
   double smax, cmax;        /* sin, cos of pennation_max */
-  double kt, toe_e1, toe_f1, toe_hg1; /* co_tendon_force's kT and its toe-region constants */
+  double kt, toe_f1, toe_hg1; /* co_tendon_force's kT and its toe-region constants */
   double h[CO_MAX_ACT];     /* l_opt sin(alpha0) [m] */
   double ct, st;            /* cos, sin of pelvis_tilt */
   /* the knee angle of the loop closure against the hip-ankle distance r (co_kinematics.c):
