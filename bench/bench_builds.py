@@ -3,9 +3,10 @@ legs) of a reference build against the default path of another, alternating call
 thread, medians.
 
 Each build is a directory holding a ``chainopt._core`` extension module (the ``_core*.so`` of
-a build tree or of an installed chainopt); both are loaded into this process under the same
-module name, so that the two are timed under the same conditions.  The Python package is the
-one installed; it runs with the second build.  ``bench_simulate.py`` puts the two paths of one
+a build tree or of an installed chainopt); both are loaded into this process and called
+directly, so that the two are timed under the same conditions (the installed package supplies
+the rider and rings).  A reference build from before one-leg integration (no ``one_leg``
+option) integrates both legs anyway.  ``bench_simulate.py`` puts the two paths of one
 build side by side; this script measures what a change of the core gained.
 
     python bench/bench_builds.py REFERENCE_DIR [NEW_DIR] [--repeat 15] [--cadence 60 90 120]
@@ -24,6 +25,10 @@ import sys
 import time
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+#: the tolerances of chainopt.simulate's default, passed to both builds: older builds' _core had
+#: its own default (rtol 1e-6)
+TOL = {"rtol": 1e-5, "atol": 1e-5}
 
 
 def load_core(directory: str):
@@ -48,16 +53,22 @@ def main():
     args = ap.parse_args()
 
     ref = load_core(args.reference)
-    if args.new:  # chainopt, imported below, then runs on this build
-        sys.modules["chainopt._core"] = load_core(args.new)
     import chainopt  # noqa: E402
-    from chainopt import _core as new  # noqa: E402
+    # the new build is timed through its own module (the package keeps its installed _core)
+    new = load_core(args.new) if args.new else chainopt._core
 
     rider, exc = chainopt.Rider.default(), chainopt.Excitation.default()
     spec = rider.spec()
     m_ref, m_new = ref.Model(spec), new.Model(spec)
     rings = {"circular": chainopt.Chainring.circular(),
              "Rankin & Neptune 90": chainopt.paper_optimum(90)}
+    # builds from before one-leg integration have no one_leg option: they always integrate both
+    ref_kw = {"one_leg": 0}
+    try:
+        ref.simulate(m_ref, rings["circular"].params, exc.vector, 90.0, cycles=1,
+                     samples_per_cycle=0, **ref_kw)
+    except TypeError:
+        ref_kw = {}
     print(f"reference {args.reference}: the paper's path (4 revolutions, both legs); new "
           f"{args.new or 'installed chainopt'}: the default path; rtol 1e-5, one thread, "
           f"median of {args.repeat} alternating calls")
@@ -69,10 +80,10 @@ def main():
             for _ in range(args.repeat):
                 t0 = time.perf_counter()
                 a, _ = ref.simulate(m_ref, ring.params, exc.vector, float(rpm), cycles=4,
-                                    one_leg=0, samples_per_cycle=0)
+                                    samples_per_cycle=0, **TOL, **ref_kw)
                 t1 = time.perf_counter()
                 b, _ = new.simulate(m_new, ring.params, exc.vector, float(rpm),
-                                    samples_per_cycle=0)
+                                    samples_per_cycle=0, **TOL)
                 t2 = time.perf_counter()
                 t_ref.append(t1 - t0)
                 t_new.append(t2 - t1)

@@ -145,3 +145,21 @@ def test_steady_cycles_estimate_what_is_left_of_the_transient(rider, rpm):
         two = simulate(rider, ring, cadence_rpm=rpm, rtol=1e-8, atol=1e-8, record=False,
                        steady=(2, 2, 1e-4))
     assert two.stats["steady"] == (False, False)
+
+
+@pytest.mark.parametrize("ring", [Chainring.circular(), Chainring.ellipse(1.3, 100.0)],
+                         ids=["circle", "ellipse"])
+def test_an_unsettled_steady_run_is_the_papers_path(rider, ring):
+    """Where the power has not settled within cycles_max, the leg is integrated again without
+    the spin-up revolution, and both legs run: the result is the paper's path over that many
+    revolutions, in every figure (one machine, one build: the same steps).  The revolutions
+    counted are both attempts'."""
+    with pytest.warns(chainopt.ChainoptWarning, match="had not settled"):
+        r = simulate(rider, ring, cadence_rpm=90, record=False, steady=(3, 3, 1e-12))
+    p = simulate(rider, ring, cadence_rpm=90, record=False, cycles=3, legs="both")
+    assert r.stats["legs_integrated"] == 2 and r.stats["steady"] == (False, False)
+    assert r.mean_crank_power == p.mean_crank_power
+    assert np.array_equal(r.leg_mean_power, p.leg_mean_power)
+    assert r.stats["drift_deg"] == p.stats["drift_deg"]
+    # the first attempt's steps are counted too
+    assert all(a > b for a, b in zip(r.stats["nsteps"], p.stats["nsteps"]))

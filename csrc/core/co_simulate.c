@@ -588,17 +588,48 @@ int co_simulate_leg(const co_model *m, const co_crank *crank, const co_simopts *
   int status = leg_setup(&r, m, crank, opt, leg, left_phase, ss, err, errsz);
   if (!status)
     status = leg_run_cycles(&r, m, crank, opt, leg, extra_half, rec, res, ss, sres, err, errsz);
-  if (status == CO_ERR_CVODE && r.c && r.c->spinup && res->fail_t <= crank->period) {
-    /* the integration failed in the spin-up revolution: once more without it (its looser
-     * tolerances carried one of tools/path_accuracy.py's 50 random 60-rpm designs in the
-     * design box, one of negative power, into a region where CVODE fails) */
+  /* A spin-up run that did not end settled is integrated once more without the spin-up, so that
+   * it is the paper's path exactly (same first step, same revolutions; the spin-up only ever
+   * changes how a transient starts, and an unsettled run is analysed inside its transient):
+   * - CVODE failed: the spin-up's looser tolerances carried one of tools/path_accuracy.py's 50
+   *   random 60-rpm designs in the design box, one of negative power, into a region where CVODE
+   *   fails;
+   * - the power did not settle within cycles_max (or the motion was found not periodic): such
+   *   designs of the design box differed from the paper's path by up to 2.8e-2 with the spin-up
+   *   (tools/path_accuracy.py, 50 designs per cadence).
+   * The counters of the first attempt are added to the second's. */
+  const int unsettled = (status == CO_OK || status == CO_ERR_NONPERIODIC) && !res->steady[leg];
+  if (r.c && r.c->spinup && (status == CO_ERR_CVODE || unsettled)) {
+    long first[8] = {0};
+    if (r.mem) {
+      CVodeGetNumSteps(r.mem, &first[0]);
+      CVodeGetNumRhsEvals(r.mem, &first[1]);
+      CVodeGetNumJacEvals(r.mem, &first[2]);
+      CVodeGetNumLinSolvSetups(r.mem, &first[3]);
+      CVodeGetNumErrTestFails(r.mem, &first[4]);
+      CVodeGetNumNonlinSolvIters(r.mem, &first[5]);
+      CVodeGetNumNonlinSolvConvFails(r.mem, &first[6]);
+      CVodeGetNumLinRhsEvals(r.mem, &first[7]);
+      first[7] += r.c->nrhs_jac;
+    }
     leg_free(&r, ss);
     co_simopts o1 = *opt;
     o1.spinup_factor = 1.0;
     res->warn_pennation = wpen;
     res->warn_lm = wlm;
-    return co_simulate_leg(m, crank, &o1, leg, left_phase, extra_half, rec, res, ss, sres, err,
-                           errsz);
+    status = co_simulate_leg(m, crank, &o1, leg, left_phase, extra_half, rec, res, ss, sres, err,
+                             errsz);
+    if (!status) {
+      res->nsteps[leg] += first[0];
+      res->nrhs[leg] += first[1];
+      res->njac[leg] += first[2];
+      res->nsetups[leg] += first[3];
+      res->nerrfails[leg] += first[4];
+      res->nniters[leg] += first[5];
+      res->nncfails[leg] += first[6];
+      res->nrhs_jac[leg] += first[7];
+    }
+    return status;
   }
   if (!status) leg_statistics(&r, m, opt, leg, res, ss, sres);
   if (!status && ss && ss->adjoint) { /* the backward pass (after the forward counters) */

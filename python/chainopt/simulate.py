@@ -311,7 +311,8 @@ def simulate(rider: Rider, ring: Chainring, excitation: Excitation | None = None
     power settled, :data:`LEGS`; ``stats["legs_integrated"]`` says which) or ``"both"``.  With
     the defaults a simulation runs at most the paper's 4 revolutions (the first of them at 10x
     looser tolerances, a spin-up toward the periodic motion), and where the power has not
-    settled by then both legs are integrated over the 4; the paper's path itself is
+    settled by then both legs are integrated over the 4 without the spin-up, which is the
+    paper's path; that path itself is
     ``cycles=4, legs="both"``; ``mode``
     effective-radius definition ('chainline' or 'paper'); ``rtol``, ``atol`` CVODE tolerances
     (atol on angles [rad], activations and normalized fiber lengths; x10 on rates, x1000 on work

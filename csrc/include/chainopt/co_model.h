@@ -410,7 +410,7 @@ double co_muscle_equilibrium(const co_model *m, int k, double a, double lmt);
     "it (co_simulate.c, cycle_settled)")                                                       \
   X(spinup_factor, double, REAL, 10.0, 1.0, 1000.0, CC, opt->cycles == 0, NONE,               \
     "steady cycles: the first revolution's tolerances x this (a spin-up toward the periodic "  \
-    "orbit; 1: none)")                                                                          \
+    "orbit; 1: none); a leg that does not end settled runs again without it")                 \
   X(one_leg, int, INT, 1, 0, 1, CC, 1, ALL,                                                    \
     "1 (default): integrate one leg where the legs' symmetry holds; 0: both legs")              \
   X(drift_tol, double, REAL, 2e-4, 0.0, HUGE_VAL, CC, 1, ALL,                                  \
