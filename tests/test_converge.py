@@ -446,6 +446,34 @@ def test_converge_judges_starts_by_the_periodic_power(rider, monkeypatch):
     assert r.mean_crank_power == max(e.mean_crank_power for e in r.starts)
 
 
+def test_converge_drops_a_start_whose_periodic_check_fails(rider, monkeypatch):
+    """A start end whose periodic check does not simulate (both legs from the rider's start)
+    is no result: its power is nan, its gradient-path power kept, and the best start is
+    another one."""
+    import sys
+
+    O = sys.modules["chainopt.optimize"]
+    real = O.periodic_power
+    calls = []
+
+    def fail_first(obj, x, *a, **k):
+        calls.append(1)
+        return math.nan if len(calls) == 1 else real(obj, x, *a, **k)
+
+    monkeypatch.setattr(O, "periodic_power", fail_first)
+    cv = {"starts": 2, "max_starts": 2, "round_evals": 2, "rtol": 1e-5}
+    r = chainopt.optimize(rider, 90, ring="circular", max_evals=6, threads=2, progress=False,
+                          cv_options=cv)
+    first = next(e for e in r.starts if e.seed == 0)
+    assert math.isnan(first.mean_crank_power)
+    assert math.isfinite(first.path_power)
+    assert "periodic check failed" in first.message and "not used" in first.message
+    other = next(e for e in r.starts if e.seed != 0)
+    assert math.isfinite(other.mean_crank_power)
+    assert r.mean_crank_power == other.mean_crank_power
+    assert r.starts[0] is other
+
+
 def _spy_on_x0(monkeypatch) -> dict:
     """{ring kind: the x0 that optimal_ring passed to optimize}, filled as it runs."""
     seen = {}

@@ -740,8 +740,14 @@ def _converge(obj, space, x0, max_evals, seed, chains, sa_options, bar, cv, free
                     per_p = math.nan
             m = f"{cv['local']}: {m}"
             if not math.isfinite(per_p):
-                m += "; the periodic check failed, the gradient path's power stands"
-                per_p = pp
+                # both legs from the rider's initial state do not simulate (a leg that cannot
+                # follow the pedal, or a failed energy balance): the gradient stage's path (one
+                # leg where the symmetry holds) found a motion the other leg does not reach, so
+                # the end is no pedaling cycle of the rider and takes no part in the ranking
+                # (a 60-rpm circle of 772.9 W on that path, whose left leg failed, in
+                # docs/model_sensitivity's re-run)
+                m += (f"; the periodic check failed (both legs from the rider's start do not "
+                      f"simulate): not used, {pp:.2f} W on the gradient stage's path")
             elif abs(per_p / pp - 1.0) > AGREE_TOL:
                 m += (f"; periodic power {per_p:.2f} W against {pp:.2f} W on the gradient "
                       f"stage's path: the motion settles slowly")
