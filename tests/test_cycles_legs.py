@@ -152,8 +152,7 @@ def test_steady_cycles_estimate_what_is_left_of_the_transient(rider, rpm):
 def test_an_unsettled_steady_run_is_the_papers_path(rider, ring):
     """Where the power has not settled within cycles_max, the leg is integrated again without
     the spin-up revolution, and both legs run: the result is the paper's path over that many
-    revolutions, in every figure (one machine, one build: the same steps).  The revolutions
-    counted are both attempts'."""
+    revolutions, in every figure (one machine, one build: the same steps)."""
     with pytest.warns(chainopt.ChainoptWarning, match="had not settled"):
         r = simulate(rider, ring, cadence_rpm=90, record=False, steady=(3, 3, 1e-12))
     p = simulate(rider, ring, cadence_rpm=90, record=False, cycles=3, legs="both")
@@ -161,5 +160,7 @@ def test_an_unsettled_steady_run_is_the_papers_path(rider, ring):
     assert r.mean_crank_power == p.mean_crank_power
     assert np.array_equal(r.leg_mean_power, p.leg_mean_power)
     assert r.stats["drift_deg"] == p.stats["drift_deg"]
-    # the first attempt's steps are counted too
-    assert all(a > b for a, b in zip(r.stats["nsteps"], p.stats["nsteps"]))
+    # the right leg's first attempt is counted too; the left leg, integrated after it, runs
+    # without the spin-up at once
+    assert r.stats["nsteps"][0] > p.stats["nsteps"][0]
+    assert r.stats["nsteps"][1] == p.stats["nsteps"][1]

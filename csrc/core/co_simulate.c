@@ -591,15 +591,17 @@ int co_simulate_leg(const co_model *m, const co_crank *crank, const co_simopts *
   /* A spin-up run that did not end settled is integrated once more without the spin-up, so that
    * it is the paper's path exactly (same first step, same revolutions; the spin-up only ever
    * changes how a transient starts, and an unsettled run is analysed inside its transient):
-   * - CVODE failed: the spin-up's looser tolerances carried one of tools/path_accuracy.py's 50
-   *   random 60-rpm designs in the design box, one of negative power, into a region where CVODE
-   *   fails;
+   * - CVODE failed inside the spin-up revolution: its looser tolerances carried one of
+   *   tools/path_accuracy.py's 50 random 60-rpm designs in the design box, one of negative
+   *   power, into a region where CVODE fails (a failure later is kept: most designs of the box
+   *   fail, for reach, and a second attempt would double their cost);
    * - the power did not settle within cycles_max (or the motion was found not periodic): such
    *   designs of the design box differed from the paper's path by up to 2.8e-2 with the spin-up
    *   (tools/path_accuracy.py, 50 designs per cadence).
    * The counters of the first attempt are added to the second's. */
   const int unsettled = (status == CO_OK || status == CO_ERR_NONPERIODIC) && !res->steady[leg];
-  if (r.c && r.c->spinup && (status == CO_ERR_CVODE || unsettled)) {
+  const int failed_early = status == CO_ERR_CVODE && res->fail_t <= crank->period;
+  if (r.c && r.c->spinup && (failed_early || unsettled)) {
     long first[8] = {0};
     if (r.mem) {
       CVodeGetNumSteps(r.mem, &first[0]);
@@ -715,6 +717,9 @@ int co_simulate(const co_model *m, const co_ring *ring, const co_simopts *opt, d
        * in steady mode its own test is reported in res->steady[1] */
       co_simopts o1 = *opt;
       if (o1.cycles == 0) o1.cycles_min = o1.cycles_max = res->cycles[0];
+      /* where the right leg did not settle (and so ran again without the spin-up), neither
+       * will the left one: it runs without the spin-up at once */
+      if (o1.cycles == 0 && !res->steady[0]) o1.spinup_factor = 1.0;
       /* its rows go to the left leg's block of the record, laid out by the options as given
        * (co_rec_rows(opt), not o1's) */
       double *rec1 = rec ? rec + (size_t)co_rec_rows(opt) * CO_REC_WIDTH(m->nact) : NULL;
