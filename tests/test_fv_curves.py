@@ -47,6 +47,67 @@ def test_static_tendon_force_is_f0_cos_alpha0(curve, strain):
         assert v == pytest.approx(0.0, abs=1e-10)
 
 
+@pytest.mark.parametrize("curve", ["hill", "schutte", "thelen"])
+@pytest.mark.parametrize("ecc", [1.3, 2.2])
+def test_an_eccentric_plateau_moves_only_the_lengthening_branch(curve, ecc):
+    """Rider.fv_eccentric_max: isometric, the tendon force is still F0 cos(alpha0); lengthening
+    under a tendon force of 1.25 F0 cos(alpha0), the fiber velocity is the root of the published
+    eccentric branch (P V + K') / (V + K') + beta V = 1.25 with K' = K (P - 1) / (fmax - 1)
+    (co_muscle.c; each curve's K and fmax as tests/c/test_force_velocity.c gives them), solved
+    here on its own."""
+    from scipy.optimize import brentq
+
+    fmax, K = {"hill": (1.8, 0.033), "schutte": (1.4, 0.13 * 0.15 / 1.15),
+               "thelen": (1.8, 0.8 / (2.0 + 2.0 / 0.25))}[curve]
+    Kp = K * (ecc - 1.0) / (fmax - 1.0)
+    rider = chainopt.Rider.default(fv_curve=curve, fv_eccentric_max=ecc)
+    assert rider.spec()["fv_ecc"] == ecc
+    kt = math.log(6.0) / rider.tendon_strain
+    beta = rider.fiber_damping
+    target = 1.25
+    v_ref = brentq(lambda V: (ecc * V + Kp) / (V + Kp) + beta * V - target, 0.0, 1e3,
+                   xtol=1e-15)
+    assert v_ref > 0.01  # beyond the C1 join of the branches at |V| = 0.01
+    for k, a in enumerate(rider.actuator_parameters()):
+        c0 = math.cos(a["alpha0"])
+        for t, v_want in ((1.0, 0.0), (target, v_ref)):
+            e = math.log(1.0 + t * c0 / 0.2) / kt  # f_T(e) = t cos(alpha0)
+            lmt = a["lopt"] * c0 + a["lts"] * (1.0 + e)
+            ft, v = rider.core.muscle_force(k, 1.0, 1.0, lmt)
+            assert ft == pytest.approx(a["f0"] * c0 * t, rel=1e-12), (curve, ecc, k)
+            assert v == pytest.approx(v_want, rel=1e-9, abs=1e-10), (curve, ecc, k)
+
+
+def test_the_eccentric_plateau_is_checked():
+    with pytest.raises(ValueError, match="rational force-velocity curve"):
+        chainopt.Rider.default(fv_eccentric_max=1.4)  # De Groote's curve has no plateau
+    with pytest.raises(ValueError, match="fv_eccentric_max"):
+        chainopt.Rider.default(fv_curve="hill", fv_eccentric_max=1.0)
+    # the C core checks it as well (a spec written by hand)
+    spec = chainopt.Rider.default().spec()
+    spec["fv_ecc"] = 1.4
+    with pytest.raises(ValueError, match="fv_ecc"):
+        _core.Model(spec)
+    spec["fv_curve"], spec["fv_ecc"] = FV_CURVES["hill"], 0.5
+    with pytest.raises(ValueError, match="fv_ecc"):
+        _core.Model(spec)
+    assert chainopt.Rider.default().spec()["fv_ecc"] == 0.0
+
+
+def test_a_lower_eccentric_plateau_simulates_and_changes_the_power():
+    """A run with the Hill curve at plateau 1.4 closes its energy balance (the Hill curve's
+    level, test above) and differs from the curve's own plateau."""
+    sp = chainopt.DesignSpace("circular")
+    exc, ring = sp.decode(sp.effort_start())
+    p = {}
+    for ecc in (None, 1.4):
+        s = chainopt.simulate(chainopt.Rider.default(fv_curve="hill", fv_eccentric_max=ecc),
+                              ring, exc, 90.0, record=False)
+        assert s.energy_residual < 5e-4
+        p[ecc] = s.mean_crank_power
+    assert p[None] != p[1.4] and p[1.4] > 100.0
+
+
 def test_curve_kernels():
     v = np.array([-1.0, -0.5, 0.0, 0.5])
     f, _ = _core.curve("fv_degroote", v)

@@ -29,8 +29,8 @@ def test_every_alternative_changes_only_what_it_names(rider):
         r = M.alternative_rider(name, base)
         changed = {f for f in ("hip_x", "hip_y", "pelvis_tilt_deg", "spindle_x", "tendon_strain",
                                "vmax", "passive", "conditional_blend_deg", "fiber_damping",
-                               "tau_act", "tau_deact", "fv_curve", "wrap_slack",
-                               "activation")
+                               "tau_act", "tau_deact", "fv_curve", "fv_eccentric_max",
+                               "wrap_slack", "activation")
                    if getattr(r, f) != getattr(base, f)}
         if r.wraps != base.wraps:
             changed.add("wraps")
@@ -38,6 +38,7 @@ def test_every_alternative_changes_only_what_it_names(rider):
         ch = alt.changes(base) if callable(alt.changes) else alt.changes
         assert changed == set(ch), (name, changed)
         assert alt.source and alt.factor and alt.label
+        assert alt.versus == "default" or alt.versus in M.ALTERNATIVES, name
     assert M.alternative_rider("default", base) is base
     # the saddle moves the hip 2 cm along the line through it and the crank centre
     up = M.alternative_rider("saddle+2cm", base)
@@ -45,6 +46,11 @@ def test_every_alternative_changes_only_what_it_names(rider):
     assert d1 - d0 == pytest.approx(0.02, abs=1e-12)
     assert math.atan2(up.hip_y, up.hip_x) == pytest.approx(math.atan2(base.hip_y, base.hip_x),
                                                            abs=1e-12)
+    # the eccentric plateau exists on a rational curve only: measured against that curve's row
+    e = M.alternative_rider("ecc1.4", base)
+    assert (e.fv_curve, e.fv_eccentric_max) == ("hill", 1.4)
+    assert M.ALTERNATIVES["ecc1.4"].versus == "fv-hill"
+    assert M.alternative_rider("fv-hill", base).fv_curve == "hill"
     t = M.alternative_rider("tau0.5", base)
     assert (t.tau_act, t.tau_deact) == (0.005, 0.01)
     with pytest.raises(ValueError, match="unknown alternative"):
@@ -360,3 +366,33 @@ def test_report_commands_name_the_cadence_a_group_continues_from():
             "--alternatives default tendon5") in lines
     assert ("chainopt model-sensitivity --out ms --resume --cadences 90 --rings circular "
             "--alternatives default tendon5 tendon1") in lines
+
+
+def test_an_alternative_on_top_of_another_is_measured_against_it():
+    """Alternative.versus: the eccentric plateau's row (on SIMM's Hill curve) is compared with
+    the Hill curve's row, in the tornado and in the conclusion; the others with the default."""
+    import matplotlib
+    matplotlib.use("Agg")
+    from chainopt._report_model import _row_delta, conclusion
+    from chainopt.plotting import plot_tornado
+
+    def gain(name, ratio, axis, g):
+        return {"alternative": name, "cadence_rpm": 90.0, "ellipse_ratio": ratio,
+                "ellipse_orientation_deg": axis, "ellipse_gain_percent": g}
+
+    ms = {"runs": [], "gains": [gain("default", 2.0, 104.0, 4.4), gain("fv-hill", 1.9, 106.0, 3.9),
+                                gain("ecc1.4", 1.7, 100.0, 3.5)],
+          "alternatives": M._alternatives_info(["default", "fv-hill", "ecc1.4"])}
+    assert ms["alternatives"]["ecc1.4"]["versus"] == "fv-hill"
+    assert _row_delta(ms, 90.0, "ecc1.4") == pytest.approx((-0.2, -6.0, -0.4))
+    assert _row_delta(ms, 90.0, "fv-hill") == pytest.approx((-0.1, 2.0, -0.5))
+    ax = plot_tornado(ms, "ratio", ring="ellipse")
+    widths = sorted(round(p.get_width(), 12) for p in ax.patches)
+    assert widths == [-0.2, -0.1]
+    assert any("vs fv-hill" in t.get_text() for t in ax.texts)
+    text = "\n".join(conclusion(ms, 90.0))
+    assert "(ratio -0.20, axis -6.0 deg, gain -0.40 points, against fv-hill)" in text
+    # without the row it is measured against, it is left out
+    ms["gains"] = [g for g in ms["gains"] if g["alternative"] != "fv-hill"]
+    assert _row_delta(ms, 90.0, "ecc1.4") is None
+    assert "against fv-hill" not in "\n".join(conclusion(ms, 90.0))

@@ -59,6 +59,12 @@ int co_model_check(const co_model *m, char *err, size_t errsz) {
 #undef CO_MODEL_VALUE_REAL
 #undef CO_MODEL_VALUE_INT
 #undef CO_MODEL_VALUE_VEC
+  if (m->fv_ecc != 0.0 && (m->fv_curve == CO_FV_DEGROOTE || !(m->fv_ecc > 1.0)))
+    return co_seterr(err, errsz, CO_ERR_MODEL,
+                     "fv_ecc = %g: an eccentric plateau other than the curve's own (0) must be "
+                     "> 1 and needs a rational force-velocity curve (hill, schutte, thelen), "
+                     "not De Groote's",
+                     m->fv_ecc);
   if (m->knee_tx >= m->nspl || m->knee_ty >= m->nspl)
     return co_seterr(err, errsz, CO_ERR_MODEL, "knee spline indices out of range");
   for (int k = 0; k < m->nact; k++) {

@@ -88,12 +88,21 @@ typedef struct {
   double k, fmax, K;
 } fv_rational;
 
-static fv_rational fv_constants(int curve) {
+static fv_rational fv_constants(int curve, double ecc) {
+  fv_rational c;
   switch (curve) {
-    case CO_FV_HILL: return (fv_rational){0.25, 1.8, 0.033};
-    case CO_FV_SCHUTTE: return (fv_rational){0.15, 1.4, 0.13 * 0.15 / 1.15};
-    default: return (fv_rational){0.25, 1.8, 0.8 / (2.0 + 2.0 / 0.25)}; /* CO_FV_THELEN */
+    case CO_FV_HILL: c = (fv_rational){0.25, 1.8, 0.033}; break;
+    case CO_FV_SCHUTTE: c = (fv_rational){0.15, 1.4, 0.13 * 0.15 / 1.15}; break;
+    default: c = (fv_rational){0.25, 1.8, 0.8 / (2.0 + 2.0 / 0.25)}; break; /* CO_FV_THELEN */
   }
+  /* Another eccentric plateau (co_model.fv_ecc): fmax replaced, K scaled by (ecc - 1) /
+   * (fmax - 1) so that the eccentric branch's slope at V = 0, (fmax - 1) / K, and with it the
+   * C1 join to the concentric branch, stay the curve's own (derived from the branch above). */
+  if (ecc > 0.0) {
+    c.K *= (ecc - 1.0) / (c.fmax - 1.0);
+    c.fmax = ecc;
+  }
+  return c;
 }
 
 static double fv_branch(const fv_rational *c, double V, double *df) {
@@ -137,6 +146,11 @@ static double fv_rational_curve(const fv_rational *c, double V, double *df) {
 }
 
 double co_muscle_fv_curve(int curve, double v, double a, double *dfv, double *dfa) {
+  return co_muscle_fv_curve_ecc(curve, 0.0, v, a, dfv, dfa);
+}
+
+double co_muscle_fv_curve_ecc(int curve, double ecc, double v, double a, double *dfv,
+                              double *dfa) {
   double d, f;
   if (curve == CO_FV_DEGROOTE) {
     f = co_muscle_fv(v, &d);
@@ -144,7 +158,7 @@ double co_muscle_fv_curve(int curve, double v, double a, double *dfv, double *df
     if (dfa) *dfa = 0.0;
     return f;
   }
-  const fv_rational c = fv_constants(curve);
+  const fv_rational c = fv_constants(curve, ecc);
   /* Thelen 2003: the maximal velocity scales with activation, (0.25 + 0.75 a) vmax */
   const int scaled = curve == CO_FV_THELEN;
   const double ac = co_clip(a, 0.0, 1.0);
@@ -161,13 +175,13 @@ double co_muscle_fv_curve(int curve, double v, double a, double *dfv, double *df
  * by Newton's method kept inside a bracket that is widened until it holds the root (F is
  * asymptotically linear, slope beta > 0, so the root exists and is unique).  Returns v; *fv,
  * *dfv, *dfa as co_muscle_fv_curve at the root; *vstart is the warm start (v), updated. */
-static double fiber_velocity_rational(int curve, double A, double a, double beta,
+static double fiber_velocity_rational(int curve, double ecc, double A, double a, double beta,
                                       double target, double *vstart, double *fv, double *dfv,
                                       double *dfa) {
   double v = (vstart && fabs(*vstart) < 1e6) ? *vstart : 0.0; /* false for NaN */
   double vl = -HUGE_VAL, vh = HUGE_VAL, d, da;
   for (int it = 0; it < 100; it++) {
-    const double f = co_muscle_fv_curve(curve, v, a, &d, &da);
+    const double f = co_muscle_fv_curve_ecc(curve, ecc, v, a, &d, &da);
     const double F = A * f + beta * v - target, dF = A * d + beta;
     const double step = -F / dF;
     if (fabs(step) <= 1e-12 * (1.0 + fabs(v))) {
@@ -188,7 +202,7 @@ static double fiber_velocity_rational(int curve, double A, double a, double beta
     v = vn;
   }
   if (vstart) *vstart = isfinite(v) ? v : NAN;
-  *fv = co_muscle_fv_curve(curve, v, a, dfv, dfa);
+  *fv = co_muscle_fv_curve_ecc(curve, ecc, v, a, dfv, dfa);
   return v;
 }
 
@@ -307,7 +321,8 @@ void co_muscle_state_k(const co_model *m, const co_legconst *k, int i, double a,
   const double A = ac_ * fl, beta = m->fiber_damping;
   double v, fv, dfv, dfa = 0.0;
   if (m->fv_curve != CO_FV_DEGROOTE) {
-    v = fiber_velocity_rational(m->fv_curve, A, a, beta, target, wstart, &fv, &dfv, &dfa);
+    v = fiber_velocity_rational(m->fv_curve, m->fv_ecc, A, a, beta, target, wstart, &fv, &dfv,
+                                &dfa);
   } else {
     v = fiber_velocity_degroote(A, beta, target, wstart, &fv, &dfv);
   }

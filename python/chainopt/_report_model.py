@@ -89,21 +89,28 @@ def conclusion(ms: dict, cadence_rpm: float = 90.0, ring: str = "ellipse") -> li
     for n, g in rows.items():
         if n == "default" or g.get(f"{ring}_ratio") is None or n in uncertified:
             continue
-        d = {q: g[f"{ring}_{q}"] - b[q] for q, _ in _QTY}
-        toward = abs(g[f"{ring}_ratio"] - pr) < abs(b["ratio"] - pr)
-        moves.append((abs(g[f"{ring}_ratio"] - pr) - abs(b["ratio"] - pr), n, d, toward))
+        # against the row it is measured against (an alternative on top of another one)
+        vs = _versus(alts, n)
+        ref = rows.get(vs)
+        if ref is None or ref.get(f"{ring}_ratio") is None or vs in bad:
+            continue
+        r0 = {q: ref[f"{ring}_{q}"] for q, _ in _QTY}
+        d = {q: g[f"{ring}_{q}"] - r0[q] for q, _ in _QTY}
+        toward = abs(g[f"{ring}_ratio"] - pr) < abs(r0["ratio"] - pr)
+        moves.append((abs(g[f"{ring}_ratio"] - pr) - abs(r0["ratio"] - pr), n, d, toward))
     moves.sort()
     toward = [m for m in moves if m[3]]
     if toward:
         out.append("- Toward the paper's ratio (largest first): " + "; ".join(
             f"{alts[n]['factor']} {alts[n]['label']} (ratio {d['ratio']:+.2f}, axis "
-            f"{d['orientation_deg']:+.1f} deg, gain {d['gain_percent']:+.2f} points)"
-            for _, n, d, _ in toward) + ".")
+            f"{d['orientation_deg']:+.1f} deg, gain {d['gain_percent']:+.2f} points"
+            f"{_against(alts, n)})" for _, n, d, _ in toward) + ".")
     away = [m for m in moves if not m[3]]
     if away:
         out.append("- Away from it or no change: " + "; ".join(
             f"{alts[n]['factor']} {alts[n]['label']} (ratio {d['ratio']:+.2f}, gain "
-            f"{d['gain_percent']:+.2f} points)" for _, n, d, _ in away) + ".")
+            f"{d['gain_percent']:+.2f} points{_against(alts, n)})" for _, n, d, _ in away)
+            + ".")
     inside = [n for n, g in rows.items() if n != "default" and n not in uncertified and
               all(g.get(f"{ring}_{q}") is not None and
                   PAPER_BAND[q][0] - tol <= g[f"{ring}_{q}"] <= PAPER_BAND[q][1] + tol
@@ -137,6 +144,17 @@ def conclusion(ms: dict, cadence_rpm: float = 90.0, ring: str = "ellipse") -> li
                    f"{est['orientation_deg']:.1f} deg, gain {est['gain_percent']:+.2f} %: an "
                    "estimate from one-at-a-time runs, not an optimized combination.")
     return out
+
+
+def _versus(alts, name) -> str:
+    """The row alternative ``name`` is measured against (the default rider unless its entry
+    names another, ``Alternative.versus``)."""
+    return alts.get(name, {}).get("versus", "default")
+
+
+def _against(alts, name) -> str:
+    vs = _versus(alts, name)
+    return "" if vs == "default" else f", against {vs}"
 
 
 def _dist_est(v, cad):
@@ -217,12 +235,15 @@ def _anneal_lines(anneals, ms) -> list:
 
 
 def _row_delta(ms, cad, name, ring="ellipse"):
-    """(ratio, major axis, gain) of alternative ``name``'s ``ring`` minus the default rider's at
-    ``cad``, or None when either is missing or not certified."""
+    """(ratio, major axis, gain) of alternative ``name``'s ``ring`` minus that of the row it is
+    measured against (the default rider's, ``Alternative.versus``) at ``cad``, or None when
+    either is missing or not certified."""
     rows = {g["alternative"]: g for g in ms["gains"] if float(g["cadence_rpm"]) == float(cad)}
-    if name not in rows or "default" not in rows or name in _uncertified(ms, cad, ring):
+    vs = _versus(ms["alternatives"], name)
+    bad = _uncertified(ms, cad, ring)
+    if name not in rows or vs not in rows or name in bad or vs in bad:
         return None
-    a, b = rows[name], rows["default"]
+    a, b = rows[name], rows[vs]
     if a.get(f"{ring}_ratio") is None or b.get(f"{ring}_ratio") is None:
         return None
     return tuple(a[f"{ring}_{q}"] - b[f"{ring}_{q}"] for q, _ in _QTY)

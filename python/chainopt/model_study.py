@@ -37,12 +37,16 @@ __all__ = ["Alternative", "ALTERNATIVES", "DEFAULT_ORDER", "MODEL_CV_OPTIONS", "
 class Alternative:
     """One modelling alternative: ``factor`` (the tornado chart's row: the choice it varies),
     ``label`` (the value it takes), ``changes`` (keyword changes of the default
-    :class:`~chainopt.Rider`, or a callable rider -> changes) and ``source``."""
+    :class:`~chainopt.Rider`, or a callable rider -> changes) and ``source``; ``versus``: the
+    alternative its effect is measured against (the default rider, or another alternative
+    where the choice exists only on top of it: an eccentric plateau needs a rational
+    force-velocity curve)."""
 
     factor: str
     label: str
     changes: object
     source: str
+    versus: str = "default"
 
 
 def _seat(dz):
@@ -83,6 +87,12 @@ ALTERNATIVES = {
                               {"fv_curve": "schutte"},
                               "SIMM's 2-state muscle model (Schutte 1993, gmc.c): kv 0.15 and "
                               "an eccentric plateau of 1.4 (notes/literature sec. 3.1)"),
+    "ecc1.4": Alternative("eccentric plateau (Hill curve)", "1.4 (against fv-hill's 1.8)",
+                          {"fv_curve": "hill", "fv_eccentric_max": 1.4},
+                          "SIMM's default curve with the eccentric plateau of SIMM's 2-state "
+                          "model (Schutte 1993: 1.4) instead of its 1.8, the slope at zero "
+                          "velocity kept (notes/literature sec. 3.1); measured against fv-hill",
+                          versus="fv-hill"),
     "fv-thelen": Alternative("force-velocity", "Thelen 2003 (a-scaled vmax)",
                              {"fv_curve": "thelen"},
                              "Thelen 2003, gait2392's own muscle class: Af 0.25, Flen 1.8, "
@@ -183,7 +193,8 @@ def _alternatives_info(names) -> dict:
     included), as the study's result carries them."""
     return {n: ({"factor": "default", "label": "default", "source": ""} if n == BASELINE else
                 {"factor": ALTERNATIVES[n].factor, "label": ALTERNATIVES[n].label,
-                 "source": ALTERNATIVES[n].source}) for n in names}
+                 "source": ALTERNATIVES[n].source, "versus": ALTERNATIVES[n].versus})
+            for n in names}
 
 
 def _certified_result(r) -> bool:

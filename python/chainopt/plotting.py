@@ -453,7 +453,9 @@ def plot_tornado(study: dict, quantity: str = "ratio", ax=None, *, ring: str = "
                  cadence_rpm: float = 90.0, paper=None, exclude=()):
     """:func:`chainopt.study.model_sensitivity`: one bar per alternative, the change of
     ``quantity`` (``"ratio"``, ``"orientation_deg"`` or ``"gain_percent"`` of ``ring``) from
-    the default rider's optimum, grouped by factor and sorted by the factor's largest change;
+    the default rider's optimum (from another alternative's where its entry names one as
+    ``"versus"``: the bar is then labelled "vs" it), grouped by factor and sorted by the
+    factor's largest change;
     ``paper``: the paper's value, drawn as a dashed line at its difference from the default.
     Alternatives without a result at ``cadence_rpm``, and those in ``exclude`` (e.g. not
     certified), are left out.  Returns the axes."""
@@ -470,8 +472,13 @@ def plot_tornado(study: dict, quantity: str = "ratio", ax=None, *, ring: str = "
         if (c != float(cadence_rpm) or name == "default" or g.get(key) is None
                 or name in exclude):
             continue
+        vs = alts[name].get("versus", "default")
+        ref = rows.get((vs, float(cadence_rpm)))
+        if ref is None or ref.get(key) is None or vs in exclude:
+            continue
+        label = alts[name]["label"] + ("" if vs == "default" else f" vs {vs}")
         by_factor.setdefault(alts[name]["factor"], []).append(
-            (alts[name]["label"], float(g[key]) - b))
+            (label, float(g[key]) - float(ref[key])))
     order = sorted(by_factor, key=lambda f: max(abs(d) for _, d in by_factor[f]))
     y = np.arange(len(order))
     for i, f in enumerate(order):

@@ -243,7 +243,10 @@ class Rider:
     (0.033, gait2392 FmaxTendonStrain = Zajac's generic tendon); ``fiber_damping`` (normalized,
     makes the fiber velocity well defined at zero activation); ``vmax`` [optimal fiber lengths /
     s] (10, Zajac 1989 and the paper's Fig. 7); ``fv_curve`` the force-velocity curve, one of
-    ``FV_CURVES``.  Passive joint moments: ``passive`` one of
+    ``FV_CURVES``; ``fv_eccentric_max`` the eccentric plateau of a rational curve (``"hill"``,
+    ``"schutte"``, ``"thelen"``; f_V as the lengthening velocity grows), None for the curve's
+    own (1.8, 1.4, 1.8), else in (1, 3]: the eccentric branch's slope at zero velocity is kept,
+    so only the plateau moves.  Passive joint moments: ``passive`` one of
     ``PASSIVE_MODELS``; ``joint_damping`` [N m s / rad].  ``conditional_blend_deg``: half-width
     of the smoothed switch of gait2392's conditional path points (0 = the exact switch).
     ``wrap_slack``: the wrapped muscles' slack lengths, one of ``WRAP_SLACK``.
@@ -284,6 +287,7 @@ class Rider:
     fiber_damping: float = 0.01
     vmax: float = 10.0
     fv_curve: str = "degroote"
+    fv_eccentric_max: float | None = None
     passive: str = "anderson"
     joint_damping: float = 0.1
     conditional_blend_deg: float = 3.0
@@ -348,6 +352,12 @@ class Rider:
         V.real("gravity", self.gravity, lo=0.0, hi=100.0)
         V.choice("passive", self.passive, tuple(PASSIVE_MODELS))
         V.choice("fv_curve", self.fv_curve, tuple(FV_CURVES))
+        if self.fv_eccentric_max is not None:
+            V.real("fv_eccentric_max", self.fv_eccentric_max, lo=1.0, lo_open=True, hi=3.0)
+            if self.fv_curve == "degroote":
+                raise ValueError("fv_eccentric_max needs a rational force-velocity curve "
+                                 "(fv_curve 'hill', 'schutte' or 'thelen'); De Groote's curve "
+                                 "has no plateau to set")
         V.choice("wrap_slack", self.wrap_slack, WRAP_SLACK)
         V.choice("activation", self.activation, tuple(ACTIVATION_FORMS))
         if not isinstance(self.model, dict) or "muscles" not in self.model:
@@ -508,6 +518,7 @@ class Rider:
             tau_deact=self.tau_deact, tendon_strain=self.tendon_strain,
             fiber_damping=self.fiber_damping, vmax=self.vmax,
             fv_curve=FV_CURVES[self.fv_curve],
+            fv_ecc=0.0 if self.fv_eccentric_max is None else float(self.fv_eccentric_max),
             activation_form=ACTIVATION_FORMS[self.activation],
             pennation_max=math.acos(0.1), lm_min=0.2,
             cond_width=math.radians(self.conditional_blend_deg),

@@ -151,11 +151,56 @@ static void test_rational_curves_smooth(void) {
               0.0);
 }
 
+/* Another eccentric plateau P (co_muscle_fv_curve_ecc): the eccentric branch is
+ * (P V + K') / (V + K') with K' = K (P - 1) / (fmax - 1) from each curve's published constants
+ * (Hill: fmax 1.8, K 0.033; Schutte: 1.4, 0.13 kv / (kv + 1); Thelen, Af 0.25, Flen 1.8, solved
+ * forward: 1.8, 0.8 / (2 + 2 / Af)), so f -> P and the slope at 0, (fmax - 1) / K, is kept; the
+ * concentric branch is the curve's own; the curve stays increasing and C1; ecc 0 is the curve
+ * itself. */
+static void test_eccentric_plateau(void) {
+  const double kv = 0.15;
+  const double fmax[3] = {1.8, 1.4, 1.8}, K[3] = {0.033, 0.13 * kv / (kv + 1.0),
+                                                   0.8 / (2.0 + 2.0 / 0.25)};
+  const double P[3] = {1.2, 1.4, 2.2};
+  for (int c = CO_FV_HILL; c <= CO_FV_THELEN; c++) {
+    const int j = c - CO_FV_HILL;
+    const double a = 1.0; /* Thelen's vmax scale 0.25 + 0.75 a = 1 */
+    for (int p = 0; p < 3; p++) {
+      const double Kp = K[j] * (P[p] - 1.0) / (fmax[j] - 1.0);
+      for (double v = CO_FV_JOIN; v <= 3.0; v += 0.037)
+        CHECK_CLOSE(co_muscle_fv_curve_ecc(c, P[p], v, a, NULL, NULL),
+                    (P[p] * v + Kp) / (v + Kp), 1e-14);
+      CHECK_CLOSE(co_muscle_fv_curve_ecc(c, P[p], 1e7, a, NULL, NULL), P[p], 1e-7);
+      for (double v = -1.3; v <= -CO_FV_JOIN; v += 0.031)
+        CHECK_CLOSE(co_muscle_fv_curve_ecc(c, P[p], v, a, NULL, NULL),
+                    co_muscle_fv_curve(c, v, a, NULL, NULL), 0.0);
+      double d0, d1;
+      co_muscle_fv_curve_ecc(c, P[p], 0.0, a, &d0, NULL);
+      co_muscle_fv_curve(c, 0.0, a, &d1, NULL);
+      CHECK_CLOSE(d0, d1, 1e-12 * d1);
+      CHECK_CLOSE(co_muscle_fv_curve_ecc(c, P[p], 0.0, 0.5, NULL, NULL), 1.0, 1e-15);
+      double prev = -HUGE_VAL, dprev = NAN;
+      for (double v = -1.5; v <= 1.5; v += 1e-4) {
+        double d;
+        const double f = co_muscle_fv_curve_ecc(c, P[p], v, 0.6, &d, NULL);
+        CHECK(f > prev);
+        CHECK(d > 0.0);
+        if (isfinite(dprev)) CHECK(fabs(d - dprev) < 0.05 * (1.0 + fabs(d))); /* C1 */
+        prev = f, dprev = d;
+      }
+    }
+    for (double v = -1.2; v <= 1.2; v += 0.017)
+      CHECK_CLOSE(co_muscle_fv_curve_ecc(c, 0.0, v, 0.6, NULL, NULL),
+                  co_muscle_fv_curve(c, v, 0.6, NULL, NULL), 0.0);
+  }
+}
+
 int main(void) {
   test_simm_curve();
   test_schutte_curve();
   test_thelen_curve();
   test_rational_curves_smooth();
+  test_eccentric_plateau();
   test_constants();
   test_values();
   test_inverse();

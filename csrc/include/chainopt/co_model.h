@@ -130,6 +130,7 @@ typedef struct co_model {
   double fiber_damping;      /* normalized fiber damping beta (force / F0 per unit v/vmax) */
   double vmax;               /* maximum contraction velocity [optimal fiber lengths / s] */
   int fv_curve;              /* enum co_fv_curve */
+  double fv_ecc;             /* eccentric plateau of a rational curve (0: the curve's own) */
   double pennation_max;      /* largest pennation angle [rad] */
   double lm_min;             /* smallest normalized fiber length used in the curves */
   double cond_width;         /* half-width of the smoothed conditional-point switch [rad] */
@@ -175,6 +176,8 @@ typedef struct co_model {
   X(vmax, REAL, 1, "lopt/s", 0.0, HUGE_VAL, OO, "maximum contraction velocity")               \
   X(fv_curve, INT, 1, "", CO_FV_DEGROOTE, CO_FV_THELEN, CC,                                   \
     "force-velocity curve (enum co_fv_curve)")                                                 \
+  X(fv_ecc, REAL, 1, "", 0.0, 3.0, CC,                                                        \
+    "eccentric plateau of a rational force-velocity curve (0: the curve's own)")              \
   X(pennation_max, REAL, 1, "rad", 0.0, 1.5707963267948966, OO, "largest pennation angle")    \
   X(lm_min, REAL, 1, "", 0.0, 1.0, OO, "smallest normalized fiber length in the curves")     \
   X(cond_width, REAL, 1, "rad", 0.0, HUGE_VAL, CO, "half-width of the conditional-point blend") \
@@ -226,6 +229,10 @@ double co_muscle_fv(double v, double *dfv);          /* v = fiber velocity / vma
  * Thelen's depends on it, through its scaled vmax); *dfv = d f_V / d v, *dfa = d f_V / d a at
  * fixed v (either may be NULL).  The rational curves are joined C1 over |V| <= CO_FV_JOIN. */
 double co_muscle_fv_curve(int curve, double v, double a, double *dfv, double *dfa);
+/* The same with the eccentric plateau `ecc` of a rational curve (0: the curve's own; else > 1,
+ * with the eccentric branch's slope at v = 0 kept: co_muscle.c). */
+double co_muscle_fv_curve_ecc(int curve, double ecc, double v, double a, double *dfv,
+                              double *dfa);
 #define CO_FV_JOIN 0.01
 double co_muscle_fv_inverse(double f);
 /* half-width of the tendon's smoothed toe region, as a fraction of the strain at F0 */
