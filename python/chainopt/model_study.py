@@ -87,7 +87,7 @@ ALTERNATIVES = {
                               {"fv_curve": "schutte"},
                               "SIMM's 2-state muscle model (Schutte 1993, gmc.c): kv 0.15 and "
                               "an eccentric plateau of 1.4 (notes/literature sec. 3.1)"),
-    "ecc1.4": Alternative("eccentric plateau (Hill curve)", "1.4 (against fv-hill's 1.8)",
+    "ecc1.4": Alternative("eccentric plateau (Hill curve)", "1.4",
                           {"fv_curve": "hill", "fv_eccentric_max": 1.4},
                           "SIMM's default curve with the eccentric plateau of SIMM's 2-state "
                           "model (Schutte 1993: 1.4) instead of its 1.8, the slope at zero "
