@@ -744,8 +744,8 @@ def _converge(obj, space, x0, max_evals, seed, chains, sa_options, bar, cv, free
                 # follow the pedal, or a failed energy balance): the gradient stage's path (one
                 # leg where the symmetry holds) found a motion the other leg does not reach, so
                 # the end is no pedaling cycle of the rider and takes no part in the ranking
-                # (a 60-rpm circle of 772.9 W on that path, whose left leg failed, in
-                # docs/model_sensitivity's re-run)
+                # (measured: a 60-rpm circle of 772.9 W on that path whose left leg fails from
+                # the rider's start, above the 755.7-W optimum of docs/model_sensitivity)
                 m += (f"; the periodic check failed (both legs from the rider's start do not "
                       f"simulate): not used, {pp:.2f} W on the gradient stage's path")
             elif abs(per_p / pp - 1.0) > AGREE_TOL:
