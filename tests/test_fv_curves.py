@@ -95,8 +95,9 @@ def test_the_eccentric_plateau_is_checked():
 
 
 def test_a_lower_eccentric_plateau_simulates_and_changes_the_power():
-    """A run with the Hill curve at plateau 1.4 closes its energy balance (the Hill curve's
-    level, test above) and differs from the curve's own plateau."""
+    """A run with the Hill curve at plateau 1.4 closes its energy balance and differs from the
+    curve's own plateau (residuals 2.2e-6 at 1.4 and 9.6e-6 at the curve's 1.8, measured on this
+    design at the default rtol 1e-5; the bound is the test above's, over 10x both)."""
     sp = chainopt.DesignSpace("circular")
     exc, ring = sp.decode(sp.effort_start())
     p = {}
