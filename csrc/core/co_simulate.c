@@ -602,18 +602,10 @@ int co_simulate_leg(const co_model *m, const co_crank *crank, const co_simopts *
   const int unsettled = (status == CO_OK || status == CO_ERR_NONPERIODIC) && !res->steady[leg];
   const int failed_early = status == CO_ERR_CVODE && res->fail_t <= crank->period;
   if (r.c && r.c->spinup && (failed_early || unsettled)) {
-    long first[8] = {0};
-    if (r.mem) {
-      CVodeGetNumSteps(r.mem, &first[0]);
-      CVodeGetNumRhsEvals(r.mem, &first[1]);
-      CVodeGetNumJacEvals(r.mem, &first[2]);
-      CVodeGetNumLinSolvSetups(r.mem, &first[3]);
-      CVodeGetNumErrTestFails(r.mem, &first[4]);
-      CVodeGetNumNonlinSolvIters(r.mem, &first[5]);
-      CVodeGetNumNonlinSolvConvFails(r.mem, &first[6]);
-      CVodeGetNumLinRhsEvals(r.mem, &first[7]);
-      first[7] += r.c->nrhs_jac;
-    }
+    /* the first attempt's counters, read as for any run (no sensitivities: ss is NULL here) */
+    co_simresult first;
+    memset(&first, 0, sizeof first);
+    if (r.mem) leg_statistics(&r, m, opt, leg, &first, ss, sres);
     leg_free(&r, ss);
     co_simopts o1 = *opt;
     o1.spinup_factor = 1.0;
@@ -622,14 +614,14 @@ int co_simulate_leg(const co_model *m, const co_crank *crank, const co_simopts *
     status = co_simulate_leg(m, crank, &o1, leg, left_phase, extra_half, rec, res, ss, sres, err,
                              errsz);
     if (!status) {
-      res->nsteps[leg] += first[0];
-      res->nrhs[leg] += first[1];
-      res->njac[leg] += first[2];
-      res->nsetups[leg] += first[3];
-      res->nerrfails[leg] += first[4];
-      res->nniters[leg] += first[5];
-      res->nncfails[leg] += first[6];
-      res->nrhs_jac[leg] += first[7];
+      res->nsteps[leg] += first.nsteps[leg];
+      res->nrhs[leg] += first.nrhs[leg];
+      res->njac[leg] += first.njac[leg];
+      res->nsetups[leg] += first.nsetups[leg];
+      res->nerrfails[leg] += first.nerrfails[leg];
+      res->nniters[leg] += first.nniters[leg];
+      res->nncfails[leg] += first.nncfails[leg];
+      res->nrhs_jac[leg] += first.nrhs_jac[leg];
     }
     return status;
   }
