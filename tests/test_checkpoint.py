@@ -77,8 +77,9 @@ def _entry(path):
 
 def run_and_kill(tmp_path, spec, ready, rng, max_delay=0.15, tries=4):
     """Start the child, wait until ``ready(entry)`` holds for its checkpoint, wait a random
-    time and SIGKILL it; return the entry it left.  Retries (with a fresh checkpoint) if the
-    child finished before it could be killed."""
+    time and SIGKILL it; return the entry it left.  Retries (with a fresh checkpoint and a
+    shorter delay) if the child finished, or had written its final checkpoint, before it
+    could be killed."""
     script = tmp_path / "child.py"
     script.write_text(CHILD)
     for _ in range(tries):
@@ -99,11 +100,15 @@ def run_and_kill(tmp_path, spec, ready, rng, max_delay=0.15, tries=4):
             p.stderr.close()
             assert p.returncode == -signal.SIGKILL
             e = _entry(spec["checkpoint"])
-            assert e is not None and "done" not in e and "result" not in e.get("anneal", {})
-            return e
-        err = p.stderr.read()
-        p.stderr.close()
-        assert p.returncode == 0, err
+            assert e is not None
+            if "done" not in e and "result" not in e.get("anneal", {}):
+                return e
+            # killed after its last checkpoint, while writing its output or exiting: as if
+            # it had finished, so try again sooner
+        else:
+            err = p.stderr.read()
+            p.stderr.close()
+            assert p.returncode == 0, err
         max_delay /= 4
     pytest.fail("the child always finished before it could be killed")
 
@@ -291,7 +296,7 @@ def test_optimize_on_the_model_killed_and_resumed_is_exact(tmp_path, rider):
     path = str(tmp_path / "model.ckpt")
     spec = {"kind": "model", "checkpoint": path, "out": str(tmp_path / "out.json"), "kw": kw}
     rng = np.random.default_rng(7)
-    left = run_and_kill(tmp_path, spec, lambda e: "sa" in e or "nlopt" in e, rng, max_delay=2.0)
+    left = run_and_kill(tmp_path, spec, lambda e: "sa" in e or "nlopt" in e, rng, max_delay=0.5)
     assert left["sa"]["objective"]["nfev"] < ref.nfev
     res = chainopt.optimize(rider, 90.0, progress=False, checkpoint=path, resume=True, **kw)
     _same(res, ref)
