@@ -29,7 +29,9 @@
  *   (J^T l)_lm_i     = r1_i l_beta_dot + ll_i l_lm_i + dpc_i l_W + dpm_i l_MT,i
  *   (J^T l)_work     = 0   (nothing depends on the work integrals)
  * f_p^T lambda (co_sens.c, sens_rhs's explicit dependence):
- *   excitation parameter q of group g: sum_{i in g} l_a_i (d a_i'/du)(du/dp_q)
+ *   excitation parameter q of group g: sum_{i in g} l_a_i (d a_i'/du)(du/dp_q), plus
+ *   l_lm_i (d lm_i'/du)(du/dp_q) with rigid tendons (the slot integrates the activation then,
+ *   co_model.h)
  *   ring parameter k: l . (f_theta dtheta_k + f_omega domega_k + f_alpha dalpha_k)
  * dy0/dp: co_sens_initial (co_sens.c).
  *
@@ -130,7 +132,8 @@ static int adj_quad(sunrealtype t, N_Vector y, N_Vector yB, N_Vector qBdot, void
   if (nexc) {
     /* sum over each group's actuators of l_a_i (d a_i'/du), times du/dp (co_excitation_grad) */
     double lg[CO_NGROUP] = {0};
-    for (int i = 0; i < na; i++) lg[m->act[i].group] += l[2 + i] * s->dadu[i];
+    for (int i = 0; i < na; i++)
+      lg[m->act[i].group] += l[2 + i] * s->dadu[i] + l[2 + na + i] * s->dadu_l[i];
     for (int g = 0; g < CO_NGROUP; g++) {
       double du[4];
       co_excitation_grad(in.exc + 4 * g, in.phase, du);

@@ -46,10 +46,18 @@ static int leg_muscles(const co_model *m, const co_legin *in, const double *y, c
     const double lmt = co_actuator_length_pose(m, i, P, dL);
     const double vmt = dL[0] * k->qd[0] + dL[1] * k->qd[1] + dL[2] * k->qd[2];
     const double adot = co_activation_rate(m->activation_form, u, a, m->tau_act, m->tau_deact, NULL);
-    double ft = 0.0, pmt = 0.0;
+    double ft = 0.0, pmt = 0.0, slotd = 0.0, dslot = 0.0;
     mus ms = {0};
-    if (m->muscles_on) {
+    if (m->muscles_on && m->rigid_tendon) {
+      /* rigid tendon: the slot y[2+na+i] is the activation the force uses, integrated by the
+       * activation equation (co_model.h, state layout) */
+      slotd = co_activation_rate(m->activation_form, u, lm, m->tau_act, m->tau_deact, &dslot);
+      co_muscle_state_rigid(m, in->k, i, lm, lmt, vmt, &ms);
+    } else if (m->muscles_on) {
       co_muscle_state_k(m, in->k, i, a, lm, lmt, in->wfib ? in->wfib + i : NULL, &ms);
+      slotd = m->vmax * ms.v;
+    }
+    if (m->muscles_on) {
       ft = ms.ft;
       *wpen += ms.warn_penn;
       *wlm += ms.warn_lm;
@@ -58,13 +66,13 @@ static int leg_muscles(const co_model *m, const co_legin *in, const double *y, c
     }
     if (ydot) {
       ydot[2 + i] = adot;
-      ydot[2 + na + i] = m->muscles_on ? m->vmax * ms.v : 0.0;
+      ydot[2 + na + i] = slotd;
       ydot[4 + 2 * na + i] = pmt;
     }
     if (out) {
       out->u[i] = u;
       out->a[i] = a;
-      out->lm[i] = lm;
+      out->lm[i] = m->rigid_tendon ? ms.lm : lm;
       out->vm[i] = ms.v;
       out->ft[i] = ft;
       out->lmt[i] = lmt;
@@ -73,8 +81,8 @@ static int leg_muscles(const co_model *m, const co_legin *in, const double *y, c
       for (int j = 0; j < 3; j++) out->arm[i][j] = -dL[j];
       out->cosa[i] = ms.cosa;
       out->dft_dlm[i] = ms.dft_dlm;
-      out->dlmd_da[i] = m->vmax * ms.dv_da;
-      out->dlmd_dlm[i] = m->vmax * ms.dv_dlm;
+      out->dlmd_da[i] = m->rigid_tendon ? 0.0 : m->vmax * ms.dv_da;
+      out->dlmd_dlm[i] = m->rigid_tendon ? dslot : m->vmax * ms.dv_dlm;
     }
   }
   return 0;

@@ -112,6 +112,7 @@ typedef struct leg_sens {
   int cached;
   double aa[CO_MAX_ACT], la[CO_MAX_ACT], ll[CO_MAX_ACT], r1[CO_MAX_ACT], dpc[CO_MAX_ACT],
       dpm[CO_MAX_ACT], dadu[CO_MAX_ACT];
+  double dadu_l[CO_MAX_ACT]; /* rigid tendons: d(slot y[2+na+i]')/du (co_model.h), else 0 */
   co_legout out;
   long nevals;
 } leg_sens;

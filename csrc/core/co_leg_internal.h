@@ -72,6 +72,7 @@ int co_knee_crossing(const co_model *m, int ip, const pose *P, double u[2]);
 /* ---- musculotendon state (co_muscle.c) ----------------------------------------------------- */
 typedef struct mus {
   double ft, v, cosa, dft_dlm, dft_dlmt, dv_da, dv_dlm, dv_dlmt;
+  double lm; /* the fiber length used (rigid tendon: from the path) */
   int warn_penn, warn_lm;
 } mus;
 
@@ -79,6 +80,11 @@ typedef struct mus {
  * normalized fiber length lm and musculotendon length lmt */
 void co_muscle_state(const co_model *m, const co_actuator *ac, double a, double lm, double lmt,
                      double *wstart, mus *o);
+/* rigid tendon (co_model.rigid_tendon): tendon force, fiber length o->lm and velocity o->v of
+ * actuator i from the path (lmt, vmt) at activation a; o->dft_dlm is d(force)/da, the fiber
+ * derivatives are zero (co_muscle.c) */
+void co_muscle_state_rigid(const co_model *m, const co_legconst *k, int i, double a, double lmt,
+                           double vmt, mus *o);
 /* the muscle kernels' part of co_legconst (co_muscle.c) */
 void co_muscle_constants(const co_model *m, co_legconst *k);
 /* the same with the model's kernel constants k (NULL: computed here) and ac = &m->act[i] */

@@ -334,6 +334,7 @@ void co_muscle_state_k(const co_model *m, const co_legconst *k, int i, double a,
   const double dphi_da = (a >= 0.0 && a <= 1.0) ? fl * fv + A * dfa : 0.0;
   const double dphi_dlm = ac_ * dfl * fv - dtarget_dlm;
   o->ft = ac->f0 * fT;
+  o->lm = lm;
   o->v = v;
   o->cosa = cosa;
   o->dft_dlm = ac->f0 * dfT * dltn_dlm;
@@ -421,6 +422,68 @@ static double fiber_velocity_degroote(double A, double beta, double target, doub
   *fv_out = d1 * w + d4;
   *dfv_out = d1 * d2 / ch; /* d f_V / d v */
   return (sh - d3) / d2;
+}
+
+/* ---------------------------------------------------------------------------------------------
+ * Rigid tendon (co_model.rigid_tendon): the tendon keeps its slack length, so the fiber follows
+ * the path (Zajac 1989, the rigid-tendon limit; pennation at constant thickness as above):
+ *   l_M cos(alpha) = l_MT - l_TS,  l_M sin(alpha) = l_opt sin(alpha0) = h,
+ *   l_M = sqrt((l_MT - l_TS)^2 + h^2),  dl_M/dt = cos(alpha) dl_MT/dt          (derived),
+ * and past the largest pennation angle (l_MT - l_TS < h cot(alpha_max), or no longer than the
+ * tendon) the angle stays at
+ * alpha_max: l_M = (l_MT - l_TS) / cos(alpha_max), dl_M/dt = (dl_MT/dt) / cos(alpha_max).  The
+ * tendon force is then the fiber's force along the tendon at that length and velocity,
+ *   F_T = F0 (a f_L(l) f_V(v; a) + f_PE(l) + beta_d v) cos(alpha),
+ * the balance of co_muscle_state with the velocity given instead of solved for.
+ * ------------------------------------------------------------------------------------------- */
+void co_muscle_state_rigid(const co_model *m, const co_legconst *k, int i, double a, double lmt,
+                           double vmt, mus *o) {
+  co_legconst kl;
+  const co_actuator *ac = &m->act[i];
+  if (!k) {
+    model_constants(m, &kl);
+    kl.h[i] = ac->lopt * sin(ac->alpha0);
+    k = &kl;
+  }
+  o->warn_penn = o->warn_lm = 0;
+  const double lopt = ac->lopt, h = k->h[i], x = lmt - ac->lts;
+  double lM, cosa, lMd;
+  if (x > 0.0 && x >= h * k->cmax / k->smax) {
+    lM = sqrt(x * x + h * h);
+    cosa = x / lM;
+    lMd = cosa * vmt;
+  } else {
+    o->warn_penn = 1;
+    cosa = k->cmax;
+    lM = x / cosa;
+    lMd = vmt / cosa;
+  }
+  double lm = lM / lopt;
+  const double v = lMd / (lopt * m->vmax);
+  if (lm < m->lm_min) {
+    lm = m->lm_min;
+    o->warn_lm = 1;
+  }
+  const double ac_ = co_clip(a, 0.0, 1.0);
+  double dfv, dfa;
+  const double fl = co_muscle_fl_active(lm, NULL), fp = co_muscle_fl_passive(lm, NULL);
+  const double fv = co_muscle_fv_curve_ecc(m->fv_curve, m->fv_ecc, v, a, &dfv, &dfa);
+  o->ft = ac->f0 * (ac_ * fl * fv + fp + m->fiber_damping * v) * cosa;
+  o->dft_dlm = (a >= 0.0 && a <= 1.0) ? ac->f0 * (fl * fv + ac_ * fl * dfa) * cosa : 0.0;
+  o->lm = lm;
+  o->v = v;
+  o->cosa = cosa;
+  o->dft_dlmt = o->dv_da = o->dv_dlm = o->dv_dlmt = 0.0;
+}
+
+void co_muscle_force_rigid(const co_model *m, int k, double a, double lmt, double vmt,
+                           double *ft, double *lm, double *v, double *dft_da) {
+  mus o;
+  co_muscle_state_rigid(m, NULL, k, a, lmt, vmt, &o);
+  if (ft) *ft = o.ft;
+  if (lm) *lm = o.lm;
+  if (v) *v = o.v;
+  if (dft_da) *dft_da = o.dft_dlm;
 }
 
 void co_muscle_force(const co_model *m, int k, double a, double lm, double lmt, double *ft,

@@ -16,12 +16,13 @@
  * muscle entries and dP/dQ are analytic (co_leg_eval's outputs; co_leg.c derives dP/dQ).
  * Explicit parameter dependence (df/dp):
  *   excitation parameter of group g: rows a_i of that group, (d a_i'/du)(du/dp) from
- *   co_activation_rate_du and co_excitation_grad (derived from eq. 1);
+ *   co_activation_rate_du and co_excitation_grad (derived from eq. 1), and with rigid tendons
+ *   rows lm_i too, whose slot then integrates the activation (co_model.h, state layout);
  *   ring parameter: f_theta dtheta/dp + f_omega domega/dp + f_alpha dalpha/dp with difference
  *   columns in the crank inputs and the derivatives of the crank motion at time t from perturbed
  *   crank tables (the period 60/rpm does not depend on the ring, co_crank_init).
- * Initial sensitivities: a(0) = u(0) and lm(0) = equilibrium(u(0), lmt(0)) depend on the
- * excitation (lmt(0) and beta(0) do not depend on the ring: the crank starts at theta = 0).
+ * Initial sensitivities: a(0) = u(0) and lm(0) = equilibrium(u(0), lmt(0)) (rigid tendons:
+ * u(0)) depend on the excitation (lmt(0) and beta(0) do not depend on the ring: the crank starts at theta = 0).
  */
 #include <math.h>
 #include <stdlib.h>
@@ -111,6 +112,10 @@ int co_sens_entries(const leg_ctx *c, leg_sens *s, double t, const co_legin *in,
     co_activation_rate(m->activation_form, o->u[i], yv[2 + i], m->tau_act, m->tau_deact, &dda);
     s->aa[i] = dda;
     s->dadu[i] = co_activation_rate_du(m->activation_form, o->u[i], yv[2 + i], m->tau_act, m->tau_deact);
+    s->dadu_l[i] = (m->muscles_on && m->rigid_tendon)
+                       ? co_activation_rate_du(m->activation_form, o->u[i], yv[2 + na + i],
+                                               m->tau_act, m->tau_deact)
+                       : 0.0;
     if (m->muscles_on) {
       const double *arm = o->arm[i];
       s->la[i] = o->dlmd_da[i];
@@ -182,7 +187,10 @@ static int sens_rhs(int ns, sunrealtype t, N_Vector y, N_Vector ydot, N_Vector *
     if (p < nexc) {
       const int g = p / 4, q = p % 4;
       for (int i = 0; i < na; i++)
-        if (m->act[i].group == g) dv[2 + i] += s->dadu[i] * du[g][q];
+        if (m->act[i].group == g) {
+          dv[2 + i] += s->dadu[i] * du[g][q];
+          dv[2 + na + i] += s->dadu_l[i] * du[g][q];
+        }
     } else {
       const double *d = dcr[p - nexc];
       const double *ft = s->fc[2], *fo = s->fc[3], *fa = s->fc[4];
@@ -204,7 +212,9 @@ void co_sens_initial(const leg_ctx *c, const sens_setup *ss, const co_legin *in,
     double du[4];
     const double u = co_excitation_grad(in->exc + 4 * g, in->phase, du);
     double dlm = 0.0;
-    if (m->muscles_on) {
+    if (m->muscles_on && m->rigid_tendon) {
+      dlm = 1.0; /* the slot starts at the activation (co_model.h, state layout) */
+    } else if (m->muscles_on) {
       /* d lm_eq / d a by central differences (one-sided at the bounds of a); the equilibrium
        * is bisected to 1e-14, so a step of 1e-6 leaves ~1e-8 of relative error */
       const double h = 1e-6;

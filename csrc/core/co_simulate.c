@@ -253,7 +253,9 @@ static int leg_setup(leg_run *r, const co_model *m, const co_crank *crank, const
     const double lmt = co_actuator_length(m, i, q, NULL);
     lmt0[i] = lmt;
     y0[2 + i] = u;
-    y0[2 + na + i] = m->muscles_on ? co_muscle_equilibrium(m, i, u, lmt) : 1.0;
+    /* rigid tendons: the slot is the force's activation (co_model.h, state layout) */
+    y0[2 + na + i] = !m->muscles_on ? 1.0 : m->rigid_tendon ? u
+                                                           : co_muscle_equilibrium(m, i, u, lmt);
   }
   /* absolute tolerances by state type */
   double *av = NV_DATA_S(atol);

@@ -350,6 +350,24 @@ static PyObject *Model_muscle_force(ModelObject *self, PyObject *args) {
   return Py_BuildValue("dd", ft, v);
 }
 
+/* Model.muscle_force_rigid(k, a, lmt, vmt) -> (tendon force [N], normalized fiber length,
+ * normalized fiber velocity, d(force)/da [N]) with a rigid tendon */
+static PyObject *Model_muscle_force_rigid(ModelObject *self, PyObject *args) {
+  PyObject *ok, *oa, *ol, *ov;
+  int k;
+  double a, l, vmt, ft, lm, v, dfa;
+  if (!PyArg_ParseTuple(args, "OOOO", &ok, &oa, &ol, &ov)) return NULL;
+  if (parse_int(ok, "actuator", &k) || parse_finite(oa, "a", &a) || parse_finite(ol, "lmt", &l) ||
+      parse_finite(ov, "vmt", &vmt))
+    return NULL;
+  if (k < 0 || k >= self->m->nact) {
+    PyErr_Format(PyExc_IndexError, "actuator index %d out of range", k);
+    return NULL;
+  }
+  co_muscle_force_rigid(self->m, k, a, l, vmt, &ft, &lm, &v, &dfa);
+  return Py_BuildValue("dddd", ft, lm, v, dfa);
+}
+
 /* Model.leg_eval(theta, omega, alpha, phase, exc, y) -> (ydot, outputs dict) or None */
 static PyObject *Model_leg_eval(ModelObject *self, PyObject *args) {
   PyObject *o[4], *oexc, *oy;
@@ -506,6 +524,9 @@ static PyMethodDef Model_methods[] = {
      "equilibrium(k, a, lmt) -> normalized fiber length at zero fiber velocity."},
     {"muscle_force", (PyCFunction)Model_muscle_force, METH_VARARGS,
      "muscle_force(k, a, lm, lmt) -> (tendon force [N], fiber velocity / vmax)."},
+    {"muscle_force_rigid", (PyCFunction)Model_muscle_force_rigid, METH_VARARGS,
+     "muscle_force_rigid(k, a, lmt, vmt) -> (tendon force [N], fiber length / lopt, fiber "
+     "velocity / vmax, d(force)/da [N]) of a rigid tendon (lmt [m], vmt [m/s])."},
     {"rhs_time", (PyCFunction)Model_rhs_time, METH_VARARGS,
      "rhs_time(theta, omega, alpha, phase, exc, y, n) -> seconds per RHS call (timed in C)."},
     {"leg_eval", (PyCFunction)Model_leg_eval, METH_VARARGS,

@@ -131,7 +131,7 @@ def fingerprint(settings) -> str:
 #: model-spec fields added after runs were first saved, left out of a rider's fingerprint while
 #: they hold these values (the physics of the runs saved before them), so that those runs stay
 #: valid; any other value is part of the fingerprint
-SPEC_ADDED = {"fv_curve": 0, "activation_form": 0, "fv_ecc": 0.0}
+SPEC_ADDED = {"fv_curve": 0, "activation_form": 0, "fv_ecc": 0.0, "rigid_tendon": 0}
 
 
 def rider_fingerprint(rider) -> str:

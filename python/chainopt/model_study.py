@@ -127,6 +127,10 @@ ALTERNATIVES = {
                            "(sec. 3.1)"),
     "tendon1": Alternative("tendon strain at F0", "1 % (stiff)", {"tendon_strain": 0.01},
                            "a stiff tendon, toward the rigid tendon of simpler models"),
+    "tendon-rigid": Alternative("tendon strain at F0", "0 (rigid)", {"rigid_tendon": True},
+                                "inextensible tendons, Zajac 1989's rigid-tendon limit (Rider."
+                                "rigid_tendon), the muscle model of simpler pedaling "
+                                "simulations"),
     "vmax12": Alternative("v_max", "12 l_opt/s", {"vmax": 12.0},
                           "a faster muscle for the sensitivity (the default 10 is Zajac "
                           "1989's, the paper's Fig. 7 and Thelen 2003's, notes/literature "

@@ -240,7 +240,10 @@ class Rider:
 
     Muscle model: ``tau_act``, ``tau_deact`` [s] (paper: 10 and 20 ms); ``activation`` the
     activation dynamics, one of ``ACTIVATION_FORMS``; ``tendon_strain`` at F0
-    (0.033, gait2392 FmaxTendonStrain = Zajac's generic tendon); ``fiber_damping`` (normalized,
+    (0.033, gait2392 FmaxTendonStrain = Zajac's generic tendon); ``rigid_tendon`` True for
+    inextensible tendons (Zajac 1989's rigid-tendon limit: the fiber follows the path, its
+    length and velocity from the musculotendon length and speed; ``tendon_strain`` is then
+    unused); ``fiber_damping`` (normalized,
     makes the fiber velocity well defined at zero activation); ``vmax`` [optimal fiber lengths /
     s] (10, Zajac 1989 and the paper's Fig. 7); ``fv_curve`` the force-velocity curve, one of
     ``FV_CURVES``; ``fv_eccentric_max`` the eccentric plateau of a rational curve (``"hill"``,
@@ -284,6 +287,7 @@ class Rider:
     tau_deact: float = 0.020
     activation: str = "raasch"
     tendon_strain: float = 0.033
+    rigid_tendon: bool = False
     fiber_damping: float = 0.01
     vmax: float = 10.0
     fv_curve: str = "degroote"
@@ -345,6 +349,7 @@ class Rider:
         V.real("tau_act", self.tau_act, lo=0, lo_open=True, hi=1.0)
         V.real("tau_deact", self.tau_deact, lo=0, lo_open=True, hi=1.0)
         V.real("tendon_strain", self.tendon_strain, lo=0.005, hi=0.2)
+        V.boolean("rigid_tendon", self.rigid_tendon)
         V.real("fiber_damping", self.fiber_damping, lo=0, lo_open=True, hi=10.0)
         V.real("vmax", self.vmax, lo=0, lo_open=True, hi=100.0)
         V.real("joint_damping", self.joint_damping, lo=0.0, hi=100.0)
@@ -516,6 +521,7 @@ class Rider:
             hip_world=[self.hip_x, self.hip_y], pelvis_tilt=math.radians(self.pelvis_tilt_deg),
             crank_length=self.crank_length, gravity=self.gravity, tau_act=self.tau_act,
             tau_deact=self.tau_deact, tendon_strain=self.tendon_strain,
+            rigid_tendon=int(bool(self.rigid_tendon)),
             fiber_damping=self.fiber_damping, vmax=self.vmax,
             fv_curve=FV_CURVES[self.fv_curve],
             fv_ecc=0.0 if self.fv_eccentric_max is None else float(self.fv_eccentric_max),

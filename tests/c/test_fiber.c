@@ -131,9 +131,39 @@ static void test_warm_start(void) {
   CHECK(isnan(w));
 }
 
+/* Rigid tendon (co_muscle_force_rigid): the fiber follows the path, l_M cos(alpha) = l_MT - l_TS
+ * at constant thickness, dl_M/dt = cos(alpha) dl_MT/dt; the force is the fiber's along the
+ * tendon, F0 (a f_L f_V + f_PE + beta v) cos(alpha), and F0 cos(alpha0) isometric at l_opt. */
+static void test_rigid(void) {
+  const co_actuator *ac = &model.act[0];
+  const double h = ac->lopt * sin(ac->alpha0);
+  double ft, lm, v, dfa;
+  co_muscle_force_rigid(&model, 0, 1.0, ac->lopt * cos(ac->alpha0) + ac->lts, 0.0, &ft, &lm, &v,
+                        &dfa);
+  CHECK_CLOSE(ft, ac->f0 * cos(ac->alpha0), 1e-9);
+  CHECK_CLOSE(lm, 1.0, 1e-14);
+  CHECK_CLOSE(dfa, ac->f0 * cos(ac->alpha0), 1e-9); /* f_L(1) f_V(0) = 1 */
+  const double acts[] = {0.0, 0.3, 1.0}, xs[] = {0.05, 0.08, 0.11}, vmts[] = {-0.4, 0.0, 0.3};
+  for (int i = 0; i < 3; i++)
+    for (int j = 0; j < 3; j++)
+      for (int k = 0; k < 3; k++) {
+        const double a = acts[i], x = xs[j], vmt = vmts[k];
+        co_muscle_force_rigid(&model, 0, a, ac->lts + x, vmt, &ft, &lm, &v, &dfa);
+        const double lM = sqrt(x * x + h * h), ca = x / lM;
+        CHECK_CLOSE(lm, lM / ac->lopt, 1e-14);
+        CHECK_CLOSE(v, ca * vmt / (ac->lopt * model.vmax), 1e-14);
+        const double fm = a * co_muscle_fl_active(lm, NULL) * co_muscle_fv(v, NULL) +
+                          co_muscle_fl_passive(lm, NULL) + model.fiber_damping * v;
+        CHECK_CLOSE(ft, ac->f0 * fm * ca, 1e-9);
+        CHECK_CLOSE(dfa, ac->f0 * co_muscle_fl_active(lm, NULL) * co_muscle_fv(v, NULL) * ca,
+                    1e-9);
+      }
+}
+
 int main(void) {
   setup();
   test_balance();
+  test_rigid();
   test_derivatives();
   test_equilibrium();
   test_warm_start();

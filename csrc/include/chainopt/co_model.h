@@ -127,6 +127,7 @@ typedef struct co_model {
   double tau_act, tau_deact; /* activation / deactivation time constants [s] */
   int activation_form;       /* enum co_activation_form */
   double tendon_strain;      /* tendon strain at F0 [-] */
+  int rigid_tendon;          /* 1: rigid tendons (fiber length from the path; see co_leg.c) */
   double fiber_damping;      /* normalized fiber damping beta (force / F0 per unit v/vmax) */
   double vmax;               /* maximum contraction velocity [optimal fiber lengths / s] */
   int fv_curve;              /* enum co_fv_curve */
@@ -172,6 +173,7 @@ typedef struct co_model {
   X(activation_form, INT, 1, "", CO_ACT_RAASCH, CO_ACT_DEGROOTE, CC,                         \
     "activation dynamics (enum co_activation_form)")                                           \
   X(tendon_strain, REAL, 1, "", 0.0, HUGE_VAL, OO, "tendon strain at F0")                    \
+  X(rigid_tendon, INT, 1, "", 0, 1, CC, "1: rigid tendons (tendon_strain unused)")            \
   X(fiber_damping, REAL, 1, "", 0.0, HUGE_VAL, OO, "normalized fiber damping")               \
   X(vmax, REAL, 1, "lopt/s", 0.0, HUGE_VAL, OO, "maximum contraction velocity")               \
   X(fv_curve, INT, 1, "", CO_FV_DEGROOTE, CO_FV_THELEN, CC,                                   \
@@ -259,6 +261,13 @@ void co_passive_moments(int model, const double q[3], const double qd[3], double
  *   y[0] beta, y[1] beta_dot, y[2..2+nact) activation, y[2+nact..2+2 nact) normalized fiber
  *   length, y[2+2nact] crank work, y[3+2nact] passive joint work, y[4+2nact..4+3nact) per-
  *   actuator musculotendon work.
+ * With rigid tendons (co_model.rigid_tendon) the fiber length is no state but a function of
+ * the path; its slot y[2+nact+i] then integrates the activation a second time (the same
+ * equation from the same start) and is the activation the tendon force uses, so that the force
+ * couples to beta through the slot as a compliant fiber does and the structured solver, the
+ * sensitivities and the adjoint keep one layout (co_leg.c).  co_legout.lm, .vm are then the
+ * path's fiber length and velocity, .dft_dlm is d(tendon force)/d(slot), .dlmd_* the slot's
+ * activation-rate derivatives.
  * ------------------------------------------------------------------------------------------- */
 #define CO_LEG_NY(nact) (4 + 3 * (nact))
 
@@ -279,8 +288,8 @@ typedef struct co_legout {
   double pmt[CO_MAX_ACT];       /* musculotendon power delivered to the skeleton [W] */
   double arm[CO_MAX_ACT][3];    /* moment arms -dL/dq [m] */
   double cosa[CO_MAX_ACT];      /* cosine of pennation */
-  double dft_dlm[CO_MAX_ACT];   /* d(tendon force)/d(normalized fiber length) [N] */
-  double dlmd_da[CO_MAX_ACT], dlmd_dlm[CO_MAX_ACT]; /* d(dlm/dt)/da, d(dlm/dt)/dlm */
+  double dft_dlm[CO_MAX_ACT];   /* d(tendon force)/d(slot y[2+nact+i]) [N] (above) */
+  double dlmd_da[CO_MAX_ACT], dlmd_dlm[CO_MAX_ACT]; /* d(slot')/da, d(slot')/d(slot) */
   double meff;                  /* effective inertia g' M g [kg m^2] */
   double dpower_dQ[3];          /* d(crank_power)/d(generalized force Q) at fixed state [rad/s] */
   double knee_interseg[2];      /* intersegmental force on the shank at the knee, tibia frame */
@@ -357,6 +366,12 @@ void co_muscle_force(const co_model *m, int k, double a, double lm, double lmt, 
 /* Normalized fiber length in static equilibrium (zero fiber velocity) at activation a and
  * musculotendon length lmt. */
 double co_muscle_equilibrium(const co_model *m, int k, double a, double lmt);
+
+/* Rigid tendon: tendon force [N], normalized fiber length and velocity (v / vmax) of actuator k
+ * at activation a, musculotendon length lmt [m] and lengthening velocity vmt [m/s]; *dft_da
+ * the force's derivative in a (each output may be NULL). */
+void co_muscle_force_rigid(const co_model *m, int k, double a, double lmt, double vmt,
+                           double *ft, double *lm, double *v, double *dft_da);
 
 /* ---------------------------------------------------------------------------------------------
  * Simulation
