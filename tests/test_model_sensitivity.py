@@ -30,7 +30,7 @@ def test_every_alternative_changes_only_what_it_names(rider):
         changed = {f for f in ("hip_x", "hip_y", "pelvis_tilt_deg", "spindle_x", "tendon_strain",
                                "vmax", "passive", "conditional_blend_deg", "fiber_damping",
                                "tau_act", "tau_deact", "fv_curve", "fv_eccentric_max",
-                               "wrap_slack", "activation")
+                               "wrap_slack", "activation", "rigid_tendon")
                    if getattr(r, f) != getattr(base, f)}
         if r.wraps != base.wraps:
             changed.add("wraps")

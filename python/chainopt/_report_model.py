@@ -303,10 +303,12 @@ def _details_lines(ms, hip_range, cad=90.0) -> list:
             f"{lo:.0f}-{hi:.0f} deg, {reach}.  At {hi:.0f} deg the "
             "hip flexion moment arms are " + "; ".join(arms) + ": Rajagopal's lie between "
             f"the wrapped and the straight paths there.  Without the wraps the optimum moves "
-            f"by {effect('wraps-off')}; arms shaped after Rajagopal's (not modelled: one "
-            "sagittal cylinder cannot follow them, `docs/figures/hip_wrap_moment_arms.png`) "
-            "sit between the two, so their effect is bounded by this bracket as far as the "
-            "optimum is monotone in the moment arm.")
+            f"by {effect('wraps-off')}.  With iliacus and psoas cylinders fitted to "
+            "Rajagopal's arms over 20-120 deg instead (`wraps-rajagopal`: RMS 0.82 and 1.21 cm "
+            "from them, the default wraps 1.63 and 1.63 cm; "
+            "`docs/figures/hip_wrap_moment_arms_rajagopal.png`), and the slack lengths scaled "
+            "to those longer paths, it moves by "
+            f"{effect('wraps-rajagopal')} against the default wraps with scaled slack lengths.")
     lines.append("- **Wrapped muscles' slack lengths** (file values kept): scaled to the "
                  f"wrapped path, the optimum moves by {effect('wrap-slack')}.")
     lines.append("- **Ankle axis** (sagittal, kept): the pedal spindle's axis is perpendicular "

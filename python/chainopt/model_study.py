@@ -25,7 +25,7 @@ from . import _validate as V
 from ._checkpoint import atomic_write_text, rider_fingerprint
 from .design import DesignSpace
 from .optimize import optimize
-from .rider import Rider
+from .rider import RAJAGOPAL_WRAP_FILE, Rider
 
 __all__ = ["Alternative", "ALTERNATIVES", "DEFAULT_ORDER", "MODEL_CV_OPTIONS", "model_sensitivity",
            "load_model_sensitivity", "saved_paper_anneal", "load_paper_anneals",
@@ -47,6 +47,14 @@ class Alternative:
     changes: object
     source: str
     versus: str = "default"
+
+
+def _rajagopal_wraps(r: Rider) -> dict:
+    """The wraps fitted to Rajagopal 2016's arms, with the slack lengths scaled to the paths
+    (the fit lengthens iliacus by 33-67 mm over gait2392's straight path, beyond what the
+    file's slack lengths fit; data/pedaling_wraps_rajagopal.json)."""
+    with open(RAJAGOPAL_WRAP_FILE, encoding="utf-8") as fh:
+        return {"wraps": json.load(fh)["wraps"], "wrap_slack": "scaled"}
 
 
 def _seat(dz):
@@ -116,6 +124,14 @@ ALTERNATIVES = {
     "wraps-off": Alternative("hip wraps", "off", {"wraps": {}},
                              "gait2392's own straight paths (notes/model-data.md: they pass "
                              "through the pelvis at high hip flexion)"),
+    "wraps-rajagopal": Alternative("hip wraps", "Rajagopal 2016 arms",
+                                   _rajagopal_wraps,
+                                   "iliacus and psoas cylinders fitted to Rajagopal 2016's hip "
+                                   "flexion moment arms over 20-120 deg (RMS 0.82 and 1.21 cm, "
+                                   "against 1.63 and 1.63 cm for the default wraps; "
+                                   "tools/design_hip_wraps.py --fit rajagopal), slack lengths "
+                                   "scaled to the paths; measured against wrap-slack",
+                                   versus="wrap-slack"),
     "wrap-slack": Alternative("wrapped muscles' slack lengths", "scaled to the wrap",
                               {"wrap_slack": "scaled"},
                               "fiber and tendon slack lengths scaled with the path length at "

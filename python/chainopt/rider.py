@@ -52,6 +52,9 @@ from . import _validate as V
 DATA_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data")
 DEFAULT_MODEL_FILE = os.path.join(DATA_DIR, "gait2392_rider.json")
 DEFAULT_WRAP_FILE = os.path.join(DATA_DIR, "pedaling_wraps.json")
+#: iliacus and psoas cylinders fitted to Rajagopal 2016's hip flexion moment arms over 20-120 deg
+#: (the gluteal ones as the default's), tools/design_hip_wraps.py --fit rajagopal
+RAJAGOPAL_WRAP_FILE = os.path.join(DATA_DIR, "pedaling_wraps_rajagopal.json")
 #: OpenSim's gait2392 model (Delp et al. 1990 lower limb; CC BY 3.0, credits in the file's
 #: <credits> element and data/README.md), the source of DEFAULT_MODEL_FILE: a starting point for
 #: your own rider (edit or scale it, then ``Rider.from_osim(path)``)
