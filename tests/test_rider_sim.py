@@ -321,6 +321,13 @@ def test_rhs_structured_jacobian_entries(rider):
     y[2:2 + na] = res.activation[k, 0]
     y[2 + na:2 + 2 * na] = res.fiber_length[k, 0]
     args = (res.crank_angle[k], res.crank_velocity[k], 0.0, k / 20, exc)
+    assert_structured_jacobian_entries(m, args, y)
+
+
+def assert_structured_jacobian_entries(m, args, y):
+    """The muscle entries of the arrow Jacobian at (args, y) against central differences of
+    Model.leg_eval: d(slot')/da, d(slot')/d(slot) and d(beta_dd)/d(slot) for every actuator."""
+    na = m.nact
     f0, out = m.leg_eval(*args, y)
     for i in range(na):
         for col, key in ((2 + i, "dlmd_da"), (2 + na + i, "dlmd_dlm")):

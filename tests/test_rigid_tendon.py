@@ -18,6 +18,7 @@ from chainopt.rider import FV_CURVES
 
 from test_adjoint import adjoint_gradient
 from test_fv_curves import FD_TOL, worst_fd_error
+from test_rider_sim import assert_structured_jacobian_entries
 from test_sensitivity import SPACE, design
 
 
@@ -106,20 +107,7 @@ def test_structured_jacobian_entries(rigid):
     y[2:2 + na] = res.activation[k, 0]
     y[2 + na:2 + 2 * na] = res.activation[k, 0]
     args = (res.crank_angle[k], res.crank_velocity[k], 0.0, k / 20, exc.vector)
-    f0, out = m.leg_eval(*args, y)
-    for i in range(na):
-        for col, key in ((2 + i, "dlmd_da"), (2 + na + i, "dlmd_dlm")):
-            yp, ym = y.copy(), y.copy()
-            yp[col] += 1e-7
-            ym[col] -= 1e-7
-            fd = (m.leg_eval(*args, yp)[0][2 + na + i] - m.leg_eval(*args, ym)[0][2 + na + i]) / 2e-7
-            assert out[key][i] == pytest.approx(fd, rel=1e-4, abs=1e-4)
-        yp, ym = y.copy(), y.copy()
-        yp[2 + na + i] += 1e-7
-        ym[2 + na + i] -= 1e-7
-        fd = (m.leg_eval(*args, yp)[0][1] - m.leg_eval(*args, ym)[0][1]) / 2e-7
-        rho = out["arm"][i] @ np.array(out["g"])
-        assert rho * out["dft_dlm"][i] / out["meff"] == pytest.approx(fd, rel=1e-4, abs=1e-3)
+    assert_structured_jacobian_entries(m, args, y)
 
 
 def test_simulation_closes_its_energy_balance(rigid):

@@ -16,15 +16,9 @@ import chainopt
 from chainopt import model_study as M
 from chainopt.rider import RAJAGOPAL_WRAP_FILE
 
-from test_wraps_ref import CM, DATA, KNEE, length, r_hip
+from test_wraps_ref import CM, DATA, KNEE, length, model, r_hip  # noqa: F401 (model: fixture)
 
 FIT = ("iliacus_r", "psoas_r")
-
-
-@pytest.fixture(scope="module")
-def model():
-    with open(os.path.join(DATA, "gait2392_rider.json"), encoding="utf-8") as f:
-        return json.load(f)
 
 
 @pytest.fixture(scope="module")

@@ -662,6 +662,25 @@ def _pedaling_patches(mpatches):
              f"top dead centre with forward pelvic tilt, to {PEDALING_TDC_MAX_DEG:.0f} deg"])
 
 
+def _share_ylim_and_legend(axes, cells, nlines, mpatches):
+    """One y range per row over the panels at `cells` (row, column) of the 2 x 3 grid, and the
+    legend (the first `nlines` curves of panel (0, 0) and the pedaling-range patches) in the
+    otherwise empty panel (0, 2), which is returned."""
+    for row in (0, 1):
+        cols = [j for j in range(3) if (row, j) in cells]
+        lo = min(axes[row][j].get_ylim()[0] for j in cols)
+        hi = max(axes[row][j].get_ylim()[1] for j in cols)
+        for j in cols:
+            axes[row][j].set_ylim(lo, hi)
+    leg = axes[0][2]
+    leg.axis("off")
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    more_h, more_l = _pedaling_patches(mpatches)
+    leg.legend(handles[:nlines] + more_h, labels[:nlines] + more_l, loc="upper left",
+               fontsize=10.5, frameon=False)
+    return leg
+
+
 def draw_figure(model, doc, path):
     import matplotlib
     matplotlib.use("Agg")
@@ -688,20 +707,7 @@ def draw_figure(model, doc, path):
         ax.set_title(f"{m}  ({MUSCLES[m][1]}):  R = {w['radius'] / CM:.1f} cm, "
                      f"side {w['side']:+d}", fontsize=11)
         _hip_axis(ax, "hip flexion moment arm (cm)\n+ flexor, - extensor")
-    for row in (0, 1):
-        lo = min(axes[row][j].get_ylim()[0] for j in range(3) if (row, j) in layout.values())
-        hi = max(axes[row][j].get_ylim()[1] for j in range(3) if (row, j) in layout.values())
-        for j in range(3):
-            if (row, j) in layout.values():
-                axes[row][j].set_ylim(lo, hi)
-    leg = axes[0][2]
-    leg.axis("off")
-    handles, labels = axes[0][0].get_legend_handles_labels()
-    handles, labels = handles[:4], labels[:4]
-    more_h, more_l = _pedaling_patches(mpatches)
-    handles += more_h
-    labels += more_l
-    leg.legend(handles, labels, loc="upper left", fontsize=10.5, frameon=False)
+    leg = _share_ylim_and_legend(axes, set(layout.values()), 4, mpatches)
     leg.text(0.0, 0.38,
              "Knee flexion 60 deg, ankle 0 deg, other coordinates 0.\n"
              "Wrap cylinders: python/chainopt/data/pedaling_wraps.json.\n"
@@ -768,19 +774,7 @@ def draw_figure_rajagopal(model, doc, base, path):
                      f"   default {dev[1][0]:.2f} / {dev[1][1]:.2f}, straight "
                      f"{dev[2][0]:.2f} / {dev[2][1]:.2f} cm;\n"
                      f"   fit's length minus straight {min(dl):+.0f} to {max(dl):+.0f} mm")
-    for row in (0, 1):
-        lo = min(axes[row][j].get_ylim()[0] for j in range(2))
-        hi = max(axes[row][j].get_ylim()[1] for j in range(2))
-        for j in range(2):
-            axes[row][j].set_ylim(lo, hi)
-    leg = axes[0][2]
-    leg.axis("off")
-    handles, labels = axes[0][0].get_legend_handles_labels()
-    handles, labels = handles[:5], labels[:5]
-    more_h, more_l = _pedaling_patches(mpatches)
-    handles += more_h
-    labels += more_l
-    leg.legend(handles, labels, loc="upper left", fontsize=10.5, frameon=False)
+    _share_ylim_and_legend(axes, {(r, j) for r in (0, 1) for j in (0, 1)}, 5, mpatches)
     txt = axes[1][2]
     txt.axis("off")
     txt.text(0.0, 1.0,
