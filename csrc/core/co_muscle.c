@@ -429,10 +429,11 @@ static double fiber_velocity_degroote(double A, double beta, double target, doub
  * the path (Zajac 1989, the rigid-tendon limit; pennation at constant thickness as above):
  *   l_M cos(alpha) = l_MT - l_TS,  l_M sin(alpha) = l_opt sin(alpha0) = h,
  *   l_M = sqrt((l_MT - l_TS)^2 + h^2),  dl_M/dt = cos(alpha) dl_MT/dt          (derived),
- * and past the largest pennation angle (l_MT - l_TS < h cot(alpha_max), or no longer than the
- * tendon) the angle stays at
- * alpha_max: l_M = (l_MT - l_TS) / cos(alpha_max), dl_M/dt = (dl_MT/dt) / cos(alpha_max).  The
- * tendon force is then the fiber's force along the tendon at that length and velocity,
+ * and past the largest pennation angle (l_MT - l_TS < h cot(alpha_max), or a path no longer
+ * than the tendon) the angle stays at alpha_max: l_M = (l_MT - l_TS) / cos(alpha_max),
+ * dl_M/dt = (dl_MT/dt) / cos(alpha_max), l_M below lm_min l_opt held there as in
+ * co_muscle_state.  The tendon force is the fiber's force along the tendon at that length and
+ * velocity,
  *   F_T = F0 (a f_L(l) f_V(v; a) + f_PE(l) + beta_d v) cos(alpha),
  * the balance of co_muscle_state with the velocity given instead of solved for.
  * ------------------------------------------------------------------------------------------- */

@@ -22,7 +22,8 @@
  *   columns in the crank inputs and the derivatives of the crank motion at time t from perturbed
  *   crank tables (the period 60/rpm does not depend on the ring, co_crank_init).
  * Initial sensitivities: a(0) = u(0) and lm(0) = equilibrium(u(0), lmt(0)) (rigid tendons:
- * u(0)) depend on the excitation (lmt(0) and beta(0) do not depend on the ring: the crank starts at theta = 0).
+ * u(0)) depend on the excitation (lmt(0) and beta(0) do not depend on the ring: the crank
+ * starts at theta = 0).
  */
 #include <math.h>
 #include <stdlib.h>

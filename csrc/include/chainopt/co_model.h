@@ -127,7 +127,7 @@ typedef struct co_model {
   double tau_act, tau_deact; /* activation / deactivation time constants [s] */
   int activation_form;       /* enum co_activation_form */
   double tendon_strain;      /* tendon strain at F0 [-] */
-  int rigid_tendon;          /* 1: rigid tendons (fiber length from the path; see co_leg.c) */
+  int rigid_tendon;          /* 1: rigid tendons (fiber length from the path; state layout) */
   double fiber_damping;      /* normalized fiber damping beta (force / F0 per unit v/vmax) */
   double vmax;               /* maximum contraction velocity [optimal fiber lengths / s] */
   int fv_curve;              /* enum co_fv_curve */
