@@ -286,6 +286,27 @@ def test_edge_diagnosis_reports_joint_extremes_and_the_step(ms, rider):
     assert (d["step_power_W"] is None) != (d["step_failure"] is None)
     if d["step_power_W"] is not None:
         assert d["step_power_W"] >= d["power_W"] - 1e-3 * abs(d["power_W"])
+        assert d["other_starts"] is None  # tried only where the step fails
+
+
+def test_edge_lines_say_which_other_starts_simulate(ms):
+    """A failed step is tried from the other initial pedal angles of
+    model_study.EDGE_START_OFFSETS_DEG; the table names those that simulate, or says that all
+    fail."""
+    from chainopt._report_model import _edge_lines
+
+    out, _ = ms
+    run = out["runs"][0]
+    key = (run["alternative"], float(run["cadence_rpm"]), run["ring"])
+    e = {"knee_flexion_min_deg": 10.0, "ankle_min_deg": -5.0, "ankle_max_deg": 30.0,
+         "step_power_W": None, "step_failure": "right leg: CVODE failed", "step_revolution": 1}
+    some = dict(e, other_starts={-40.0: None, -30.0: 812.864, -10.0: None, 0.0: 812.863})
+    t = "\n".join(_edge_lines(out, {key: some}))
+    assert "| right leg: CVODE failed (revolution 1) | -30 deg: 812.86 W; 0 deg: 812.86 W; " \
+        "the others fail |" in t
+    none = dict(e, other_starts={-40.0: None, -30.0: None})
+    assert "| fails from -40, -30 deg too |" in "\n".join(_edge_lines(out, {key: none}))
+    assert M.EDGE_START_OFFSETS_DEG == (-20.0, -10.0, 10.0, 20.0)
 
 
 def test_report_with_a_path_and_unexplained_runs(ms, tmp_path):

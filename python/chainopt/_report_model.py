@@ -350,13 +350,19 @@ def _edge_lines(ms, edges) -> list:
              "point (knee flexion, ankle dorsiflexion +) show which edge it is; the "
              "published pedaling envelope is knee flexion 20-113 "
              "deg, ankle -10 to +25 deg (`chainopt.joint_ranges`).  A failure in revolution 1 "
-             "is one of the start transient, before the analysed revolution.", "",
+             "is one of the start transient, before the analysed revolution.  Where the step "
+             "fails, the last column starts the same stepped design from other initial pedal "
+             "angles (the default is the rider's -20 deg): the steady cycle does not depend on "
+             "the start, so where one of them simulates, that edge is the start transient's "
+             "(`model_study.edge_diagnosis`).", "",
              "| alternative | rpm | ring | W | starts agreeing | knee flexion min deg | ankle "
-             "deg | a step of 1e-4 along the projected gradient |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+             "deg | a step of 1e-4 along the projected gradient | the step from other initial "
+             "pedal angles |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in bad:
         c = Certificate.from_dict(r["certificate"])
         e = edges.get((r["alternative"], float(r["cadence_rpm"]), r["ring"]))
+        other = "-"
         if e is None:
             knee = ankle = "-"
             step = r["result"].get("message", "")
@@ -367,9 +373,15 @@ def _edge_lines(ms, edges) -> list:
                     else e["step_failure"].replace("|", "/"))
             if e.get("step_revolution"):
                 step += f" (revolution {e['step_revolution']})"
+            tried = e.get("other_starts") or {}
+            ok = [f"{float(a):g} deg: {p:.2f} W" for a, p in tried.items() if p is not None]
+            if tried and not ok:
+                other = "fails from " + ", ".join(f"{float(a):g}" for a in tried) + " deg too"
+            elif ok:
+                other = "; ".join(ok) + ("; the others fail" if len(ok) < len(tried) else "")
         lines.append(f"| {r['alternative']} | {float(r['cadence_rpm']):g} | {r['ring']} | "
                      f"{r['mean_crank_power_W']:.2f} | {c.starts_agreeing}/{c.starts} | "
-                     f"{knee} | {ankle} | {step} |")
+                     f"{knee} | {ankle} | {step} | {other} |")
     return lines + [""]
 
 

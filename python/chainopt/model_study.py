@@ -30,7 +30,7 @@ from .rider import RAJAGOPAL_WRAP_FILE, Rider
 __all__ = ["Alternative", "ALTERNATIVES", "DEFAULT_ORDER", "MODEL_CV_OPTIONS", "model_sensitivity",
            "load_model_sensitivity", "saved_paper_anneal", "load_paper_anneals",
            "paper_anneal", "alternative_rider", "GOFFE_SA", "ring_path", "saved_ring_path",
-           "load_ring_paths", "PATH_POINTS", "edge_diagnosis"]
+           "load_ring_paths", "PATH_POINTS", "edge_diagnosis", "EDGE_START_OFFSETS_DEG"]
 
 
 @dataclass(frozen=True)
@@ -648,12 +648,20 @@ def load_ring_paths(checkpoint_dir: str) -> list:
     return sorted(out, key=lambda p: p["cadence_rpm"])
 
 
+#: initial pedal angles (offsets from the rider's pedal_angle0_deg) edge_diagnosis tries where the
+#: step fails: the steady cycle does not depend on the start, the start transient does
+EDGE_START_OFFSETS_DEG = (-20.0, -10.0, 10.0, 20.0)
+
+
 def edge_diagnosis(run: dict, rider: Rider | None = None, *, step: float = 1e-4) -> dict:
     """Why a run's optimum is where it is, when its optimizer stopped at the edge of the
     designs that simulate: the joint-angle extremes of its best point's analysed revolution
     (knee flexion, ankle dorsiflexion +, :mod:`chainopt.joint_ranges`' convention) and what a
     step of ``step`` (in the unit box) along its projected gradient does: the power there, or
-    the failure's reason.  ``run``: one of :func:`model_sensitivity`'s runs."""
+    the failure's reason.  Where the step fails, ``other_starts`` holds, for each initial pedal
+    angle of :data:`EDGE_START_OFFSETS_DEG` (in the world, deg), the stepped design's power
+    started there (None where it fails too): where one simulates, that edge is the start
+    transient's, not the steady cycle's.  ``run``: one of :func:`model_sensitivity`'s runs."""
     from . import joint_ranges
     from .errors import ChainoptError
     from .objective import bounds_held, gradient, projected_gradient
@@ -671,6 +679,7 @@ def edge_diagnosis(run: dict, rider: Rider | None = None, *, step: float = 1e-4)
            "knee_flexion_min_deg": rows["knee"].min, "knee_flexion_max_deg": rows["knee"].max,
            "ankle_min_deg": rows["ankle"].min, "ankle_max_deg": rows["ankle"].max,
            "step": step, "step_power_W": None, "step_failure": None, "step_revolution": None,
+           "other_starts": None,
            "limits": [str(w.message) for w in seen if "model limits" in str(w.message)]}
     try:
         p, g = gradient(rider, cad, x, ring=run["ring"], rtol=1e-7)
@@ -694,4 +703,13 @@ def edge_diagnosis(run: dict, rider: Rider | None = None, *, step: float = 1e-4)
             t = getattr(exc_, "time", math.nan)
             # the revolution it fails in (1: the start transient; the analysed one is the last)
             out["step_revolution"] = (int(t * cad / 60.0) + 1) if math.isfinite(t) else None
+            out["other_starts"] = {}
+            for d in EDGE_START_OFFSETS_DEG:
+                a0 = rider.pedal_angle0_deg + d
+                try:
+                    out["other_starts"][a0] = float(simulate(
+                        rider.with_(pedal_angle0_deg=a0), r2, e2, cad, rtol=1e-7,
+                        atol=1e-7).mean_crank_power)
+                except ChainoptError:
+                    out["other_starts"][a0] = None
     return out
