@@ -328,7 +328,7 @@ def assert_structured_jacobian_entries(m, args, y):
     """The muscle entries of the arrow Jacobian at (args, y) against central differences of
     Model.leg_eval: d(slot')/da, d(slot')/d(slot) and d(beta_dd)/d(slot) for every actuator."""
     na = m.nact
-    f0, out = m.leg_eval(*args, y)
+    _, out = m.leg_eval(*args, y)
     for i in range(na):
         for col, key in ((2 + i, "dlmd_da"), (2 + na + i, "dlmd_dlm")):
             yp, ym = y.copy(), y.copy()

@@ -627,9 +627,6 @@ def build_document(model, targets, target_info, version, params, checks, fit="de
 
 def _arm_curve(model, m, hip_deg, wraps=None):
     """Hip flexion moment arm (cm) of ``m`` at ``hip_deg`` (pathref), straight or wrapped."""
-    if wraps is None:
-        return [pathref.moment_arm(model, m, "hip", (rad(t), -rad(KNEE_FLEXION_DEG), 0.0))
-                / CM for t in hip_deg]
     return [pathref.moment_arm(model, m, "hip", (rad(t), -rad(KNEE_FLEXION_DEG), 0.0),
                                wraps=wraps) / CM for t in hip_deg]
 

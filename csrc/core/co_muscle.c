@@ -466,9 +466,9 @@ void co_muscle_state_rigid(const co_model *m, const co_legconst *k, int i, doubl
     o->warn_lm = 1;
   }
   const double ac_ = co_clip(a, 0.0, 1.0);
-  double dfv, dfa;
+  double dfa; /* d f_V / d a (Thelen's activation-scaled vmax) */
   const double fl = co_muscle_fl_active(lm, NULL), fp = co_muscle_fl_passive(lm, NULL);
-  const double fv = co_muscle_fv_curve_ecc(m->fv_curve, m->fv_ecc, v, a, &dfv, &dfa);
+  const double fv = co_muscle_fv_curve_ecc(m->fv_curve, m->fv_ecc, v, a, NULL, &dfa);
   o->ft = ac->f0 * (ac_ * fl * fv + fp + m->fiber_damping * v) * cosa;
   o->dft_dlm = (a >= 0.0 && a <= 1.0) ? ac->f0 * (fl * fv + ac_ * fl * dfa) * cosa : 0.0;
   o->lm = lm;
