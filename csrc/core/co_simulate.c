@@ -176,7 +176,8 @@ typedef struct leg_run {
  * the forward sensitivities or the adjoint's checkpointing (ss->adjoint) when `ss` is given.
  * What was allocated is in *r (leg_free frees it). */
 static int leg_setup(leg_run *r, const co_model *m, const co_crank *crank, const co_simopts *opt,
-                     int leg, double left_phase, const sens_setup *ss, char *err, size_t errsz) {
+                     int leg, double left_phase, double start_offset, const sens_setup *ss,
+                     char *err, size_t errsz) {
   const int na = m->nact, ny = CO_LEG_NY(na);
   const double T = crank->period;
   int status = CO_OK;
@@ -236,7 +237,7 @@ static int leg_setup(leg_run *r, const co_model *m, const co_crank *crank, const
   memset(y0, 0, sizeof(double) * ny);
   co_legin in;
   co_leg_input(c, 0.0, &in);
-  y0[0] = m->pedal_angle0 - m->pelvis_tilt;
+  y0[0] = m->pedal_angle0 + start_offset - m->pelvis_tilt;
   y0[1] = m->pedal_rate0;
   double q[3];
   if (co_leg_kinematics(m, in.theta, in.omega, y0[0], y0[1], q, NULL)) {
@@ -244,7 +245,7 @@ static int leg_setup(leg_run *r, const co_model *m, const co_crank *crank, const
                        "%s leg: no loop closure at the initial state (crank angle %.1f deg, pedal "
                        "angle %.1f deg): the hip is too far from or too close to the crank",
                        leg ? "left" : "right", in.theta * 180 / CO_PI,
-                       m->pedal_angle0 * 180 / CO_PI);
+                       (m->pedal_angle0 + start_offset) * 180 / CO_PI);
     goto done;
   }
   double *lmt0 = r->lmt0;
@@ -430,6 +431,7 @@ static int leg_run_cycles(leg_run *r, const co_model *m, const co_crank *crank,
         co_crank_at_time(crank, tret, &th, &w, &al);
         res->fail_t = tret;
         res->fail_theta = th + c->theta_off;
+        res->fail_flag = flag;
         const char *why = "";
         if (flag == CV_TOO_MUCH_WORK)
           why = " (step limit reached: the dynamics became very stiff or fast)";
@@ -581,13 +583,14 @@ static void leg_free(leg_run *r, const sens_setup *ss) {
   free(r->c);
 }
 
-/* One leg; `ss` (NULL for a plain simulation) adds the mean-power gradient (co_leg_ctx.h). */
-int co_simulate_leg(const co_model *m, const co_crank *crank, const co_simopts *opt, int leg,
-                    double left_phase, int extra_half, double *rec, co_simresult *res,
-                    const sens_setup *ss, co_sensresult *sres, char *err, size_t errsz) {
+/* One leg from the foot angle pedal_angle0 + start_offset at t = 0. */
+static int simulate_leg_from(const co_model *m, const co_crank *crank, const co_simopts *opt,
+                             int leg, double left_phase, double start_offset, int extra_half,
+                             double *rec, co_simresult *res, const sens_setup *ss,
+                             co_sensresult *sres, char *err, size_t errsz) {
   leg_run r;
   const long wpen = res->warn_pennation, wlm = res->warn_lm;
-  int status = leg_setup(&r, m, crank, opt, leg, left_phase, ss, err, errsz);
+  int status = leg_setup(&r, m, crank, opt, leg, left_phase, start_offset, ss, err, errsz);
   if (!status)
     status = leg_run_cycles(&r, m, crank, opt, leg, extra_half, rec, res, ss, sres, err, errsz);
   /* A spin-up run that did not end settled is integrated once more without the spin-up, so that
@@ -613,8 +616,8 @@ int co_simulate_leg(const co_model *m, const co_crank *crank, const co_simopts *
     o1.spinup_factor = 1.0;
     res->warn_pennation = wpen;
     res->warn_lm = wlm;
-    status = co_simulate_leg(m, crank, &o1, leg, left_phase, extra_half, rec, res, ss, sres, err,
-                             errsz);
+    status = simulate_leg_from(m, crank, &o1, leg, left_phase, start_offset, extra_half, rec, res,
+                               ss, sres, err, errsz);
     if (!status) {
       res->nsteps[leg] += first.nsteps[leg];
       res->nrhs[leg] += first.nrhs[leg];
@@ -634,6 +637,61 @@ int co_simulate_leg(const co_model *m, const co_crank *crank, const co_simopts *
     res->workspace_bytes[leg] += sres->adj_bytes[leg];
   }
   leg_free(&r, ss);
+  return status;
+}
+
+/* Initial foot-angle offsets of the start retries, in the order tried [deg] (co_model.h,
+ * start_retries).  The steady cycle does not depend on where the leg starts, but the start
+ * transient does: of the model study's 60- and 90-rpm runs whose optimizer stopped at designs
+ * failing in revolution 1 (the leg cannot reach the pedal), each simulated from one of these
+ * (docs/model_sensitivity, model_study.edge_diagnosis: from -30 or -10 deg against the default
+ * -20).  Small offsets first: they keep the start nearest the rider's. */
+static const double start_retry_deg[4] = {-10.0, 10.0, -20.0, 20.0};
+#define CO_RETRY_MAX_STEPS 20000L
+
+/* One leg; `ss` (NULL for a plain simulation) adds the mean-power gradient (co_leg_ctx.h).
+ * A leg whose integration fails within its first revolution (near the reach edge CVODE either
+ * fails the step or runs out of steps) starts again from the offsets above (opt->start_retries
+ * of them), without the spin-up, and the first run that succeeds (in steady mode: whose power
+ * settles) is kept, its offset in res->start_offset[leg]; when none does, the first failure is
+ * reported.  A fixed count (the paper's path) is thus changed only where it had no result. */
+int co_simulate_leg(const co_model *m, const co_crank *crank, const co_simopts *opt, int leg,
+                    double left_phase, int extra_half, double *rec, co_simresult *res,
+                    const sens_setup *ss, co_sensresult *sres, char *err, size_t errsz) {
+  const long wpen = res->warn_pennation, wlm = res->warn_lm;
+  res->start_offset[leg] = 0.0;
+  int status = simulate_leg_from(m, crank, opt, leg, left_phase, 0.0, extra_half, rec, res, ss,
+                                 sres, err, errsz);
+  if (status != CO_ERR_CVODE || res->fail_t > crank->period) return status;
+  /* the first failure, reported if no retry settles */
+  char first_err[1024];
+  const double fail_t = res->fail_t, fail_theta = res->fail_theta;
+  const int fail_flag = res->fail_flag;
+  snprintf(first_err, sizeof first_err, "%s", err ? err : "");
+  co_simopts o1 = *opt;
+  o1.spinup_factor = 1.0;
+  /* a retry's step limit per output interval: a start that runs out of steps costs 0.5 s, not
+   * the 5 s of the default limit (a revolution takes 1300-1600 steps at rtol 1e-9, 60-120 rpm:
+   * 8000-9300 over 6 of them on the R&N ring) */
+  if (o1.max_steps > CO_RETRY_MAX_STEPS) o1.max_steps = CO_RETRY_MAX_STEPS;
+  const int n = opt->start_retries < 4 ? opt->start_retries : 4;
+  for (int j = 0; j < n; j++) {
+    const double off = start_retry_deg[j] * CO_PI / 180.0;
+    res->warn_pennation = wpen;
+    res->warn_lm = wlm;
+    int st = simulate_leg_from(m, crank, &o1, leg, left_phase, off, extra_half, rec, res, ss,
+                               sres, err, errsz);
+    if (st == CO_OK && res->steady[leg]) {
+      res->start_offset[leg] = off;
+      return CO_OK;
+    }
+  }
+  res->warn_pennation = wpen;
+  res->warn_lm = wlm;
+  res->fail_t = fail_t;
+  res->fail_theta = fail_theta;
+  res->fail_flag = fail_flag;
+  if (err && errsz) snprintf(err, errsz, "%s", first_err);
   return status;
 }
 
@@ -668,6 +726,7 @@ void co_left_from_right(const co_model *m, const co_simopts *opt, co_simresult *
   res->steady[1] = res->steady[0];
   res->drift[1] = res->drift[0];
   res->contraction[1] = res->contraction[0];
+  res->start_offset[1] = res->start_offset[0];
   const int spc = opt->samples_per_cycle;
   if (rec && spc > 0) {
     const int nrec = co_rec_rows(opt), width = CO_REC_WIDTH(m->nact);

@@ -26,7 +26,7 @@ static PyObject *result_info(const co_simresult *r, int na) {
     for (int i = 0; i < na; i++) ((double *)PyArray_DATA(mtw))[leg * na + i] = r->mt_work[leg][i];
   return Py_BuildValue(
       "{s:d,s:(dd),s:(dd),s:(dd),s:N,s:(dd),s:(dd),s:(ll),s:(ll),s:(ll),s:(ll),s:(ll),s:(ll),"
-      "s:(ll),s:(ll),s:l,s:l,s:(ll),s:l,s:(ii),s:(ii),s:i,s:(dd),s:(dd)}",
+      "s:(ll),s:(ll),s:l,s:l,s:(ll),s:l,s:(ii),s:(ii),s:i,s:(dd),s:(dd),s:(dd)}",
       "period", r->period, "mean_power", r->mean_power[0], r->mean_power[1], "crank_work",
       r->crank_work[0], r->crank_work[1], "passive_work", r->passive_work[0], r->passive_work[1],
       "mt_work", mtw, "energy0", r->energy0[0], r->energy0[1], "energy1", r->energy1[0],
@@ -38,7 +38,8 @@ static PyObject *result_info(const co_simresult *r, int na) {
       r->workspace_bytes[0], r->workspace_bytes[1], "crank_table_bytes", r->crank_table_bytes,
       "cycles", r->cycles[0], r->cycles[1], "steady", r->steady[0], r->steady[1],
       "legs_integrated", r->legs_integrated, "drift", r->drift[0], r->drift[1], "contraction",
-      r->contraction[0], r->contraction[1]);
+      r->contraction[0], r->contraction[1], "start_offset", r->start_offset[0],
+      r->start_offset[1]);
 }
 
 /* raise the exception of a failed co_simulate / co_simulate_sens: ValueError for a bad argument,

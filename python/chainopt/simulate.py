@@ -298,7 +298,7 @@ def simulate(rider: Rider, ring: Chainring, excitation: Excitation | None = None
              max_steps: int = 200000, linear_solver: str = "arrow", nodes: int = 512,
              run_angle_deg: float = 0.0, record: bool = True, legs: str = DEFAULT_LEGS,
              steady=None, drift_tol: float | None = None,
-             drift_max: float | None = None) -> SimResult:
+             drift_max: float | None = None, start_retries: int | None = None) -> SimResult:
     """Simulate crank revolutions of both legs until the power has settled (or ``cycles`` of
     them) and analyse the last one.
 
@@ -322,7 +322,12 @@ def simulate(rider: Rider, ring: Chainring, excitation: Excitation | None = None
     cycles also need the foot angle back within it after a revolution (default
     ``_core.SIMOPT_DEFAULTS["drift_tol"]``, 2e-4); ``drift_max`` [rad]: raise IntegrationError
     ("not periodic") where the foot angle changes by more over the analysed revolution (default:
-    no limit; optimizers use :data:`chainopt.objective.DRIFT_MAX`).
+    no limit; optimizers use :data:`chainopt.objective.DRIFT_MAX`); ``start_retries``: where a
+    leg's integration fails within its first revolution (the start transient), start it again
+    from the initial foot angle -10, +10, -20, +20 deg off (rider's ``pedal_angle0_deg``, up to
+    this many of them, in that order) and keep the first run that succeeds and, in steady mode,
+    settles (default ``_core.SIMOPT_DEFAULTS["start_retries"]``, 4; 0: never);
+    ``stats["start_offset_deg"]`` says where each leg started.
 
     Raises :class:`IntegrationError` if CVODE fails (with time and crank angle),
     :class:`ModelError` for what the model cannot do (e.g. a seating the leg cannot reach) and
@@ -365,6 +370,8 @@ def simulate(rider: Rider, ring: Chainring, excitation: Excitation | None = None
         drift["drift_tol"] = V.real("drift_tol", drift_tol, lo=0)
     if drift_max is not None:
         drift["drift_max"] = V.real("drift_max", drift_max, lo=0)
+    if start_retries is not None:
+        drift["start_retries"] = V.integer("start_retries", start_retries, lo=0, hi=4)
     spc = samples_per_cycle if record else 0
     t0 = time.perf_counter()
     try:
@@ -401,6 +408,8 @@ def simulate(rider: Rider, ring: Chainring, excitation: Excitation | None = None
     # the foot angle's change over the analysed revolution (0 for a periodic motion)
     stats["drift_deg"] = tuple(math.degrees(v) for v in info["drift"])
     stats["contraction"] = tuple(info["contraction"])
+    # the initial foot angle's offset from the rider's of the run kept (start_retries)
+    stats["start_offset_deg"] = tuple(math.degrees(v) for v in info["start_offset"])
     if ccode == 0 and steady is not None and not all(stats["steady"]):
         legs_off = " and ".join(n for n, ok in zip(("right", "left"), stats["steady"]) if not ok)
         warnings.warn(f"the {legs_off} leg's motion had not settled (mean crank power to "

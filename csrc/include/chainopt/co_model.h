@@ -433,6 +433,11 @@ void co_muscle_force_rigid(const co_model *m, int k, double a, double lmt, doubl
   X(spinup_factor, double, REAL, 10.0, 1.0, 1000.0, CC, opt->cycles == 0, NONE,               \
     "steady cycles: the first revolution's tolerances x this (a spin-up toward the periodic "  \
     "orbit; 1: none); a leg that does not end settled runs again without it")                 \
+  X(start_retries, int, INT, 4, 0, 4, CC, 1, ALL,                                             \
+    "where a leg fails within its first revolution, start it again from the initial foot "    \
+    "angle -10, +10, -20, +20 deg off (this many of them, in that order, at most 20000 steps "  \
+    "per output; co_simulate.c) and keep the first run that succeeds (steady cycles: that "    \
+    "settles); 0: never")                                                                       \
   X(one_leg, int, INT, 1, 0, 1, CC, 1, ALL,                                                    \
     "1 (default): integrate one leg where the legs' symmetry holds; 0: both legs")              \
   X(drift_tol, double, REAL, 2e-4, 0.0, HUGE_VAL, CC, 1, ALL,                                  \
@@ -530,6 +535,7 @@ typedef struct co_simresult {
   long workspace_bytes[2];
   long crank_table_bytes;
   double fail_t, fail_theta;       /* where a failure happened */
+  int fail_flag;                   /* CVODE's flag there (CV_TOO_MUCH_WORK, ...; 0: none) */
   int cycles[2];                   /* revolutions integrated per leg (the last is analysed) */
   int steady[2];                   /* 1 if the steady-cycle test held (always 1 when fixed) */
   double drift[2];                 /* change of the foot angle beta over the analysed
@@ -537,6 +543,8 @@ typedef struct co_simresult {
   double contraction[2];           /* steady cycles: the settling transient's estimated factor
                                       per revolution at the analysed one (NAN: not estimated) */
   int legs_integrated;             /* 2, or 1 when the left leg was taken from the right */
+  double start_offset[2];          /* the initial foot angle's offset from pedal_angle0 of
+                                      the run kept (start_retries; 0 as a rule) [rad] */
 } co_simresult;
 
 /* Simulate both legs.  `rec` (may be NULL) receives 2 x nrec x CO_REC_WIDTH(nact) doubles, with
