@@ -172,6 +172,44 @@ def test_recenter_keeps_the_design_and_frees_periodic_bounds():
     assert np.array_equal(g2[:N_EXC], g[:N_EXC])
 
 
+@pytest.mark.parametrize("kind,ring", [("ellipse", (1.3, 0.8, 20.0)),
+                                       ("ellipse", (0.8, 1.3, 160.0)),
+                                       ("free", (1.3, 0.8, 1.5, 0.7, 170.0))])
+def test_recenter_turns_phi_away_from_its_periodic_bounds(rider, kind, ring):
+    """phi outside [45, 135) deg is turned a quarter: (a, b, n1, n2, phi) -> (b, a, n2, n1,
+    phi +- 90 deg) is the same ring (radius within 1e-15; measured 4e-17), so the power is the
+    same and the adjoint gradient at the turned point is the mapped one, to the integration's
+    noise between the two parametrizations: at rtol 1e-10 measured 4.4e-9 (power) and 9.5e-8
+    of the gradient's norm (1e-4 at rtol 1e-6, 5e-6 at 1e-8: it falls with the tolerance);
+    the bounds are ten times those."""
+    from chainopt.objective import gradient
+    from chainopt.optimize import _rescaled
+
+    space = DesignSpace(kind)
+    x = space.circle_start()
+    x[N_EXC:] = ring
+    xr = space.recenter(x)
+    assert 45.0 <= xr[-1] < 135.0
+    th = np.linspace(0, 2 * np.pi, 721)
+    r0 = space.decode(x)[1].radius(th)
+    r1 = space.decode(xr)[1].radius(th)
+    assert np.abs(r1 - r0).max() < 1e-15 * r0.max()
+    p0, g0 = gradient(rider, 90.0, x, ring=kind, cycles=4, rtol=1e-10)
+    p1, g1 = gradient(rider, 90.0, xr, ring=kind, cycles=4, rtol=1e-10)
+    assert p1 == pytest.approx(p0, rel=5e-8)
+
+    class _O:
+        pass
+    o = _O()
+    o.space = space
+    xr2, g2 = _rescaled(o, x, p0, g0)
+    assert np.array_equal(xr2, xr)
+    assert np.abs(g2 - g1).max() <= 1e-6 * np.linalg.norm(g1)
+    # inside [45, 135) nothing turns
+    x[-1] = 100.0
+    assert space.turn_ring(x)[1] is False
+
+
 def test_ellipse_design_space_and_gradient(rider):
     el, free = DesignSpace("ellipse"), DesignSpace("free")
     assert el.n == N_EXC + 3 and el.names[N_EXC:] == ("ring.a", "ring.b", "ring.phi_deg")

@@ -373,6 +373,30 @@ def test_other_cadences_continue_from_each_riders_neighbouring_optimum(rider, tm
         runs[("default", 120.0)]["result"]["x"], runs[("tendon5", 90.0)]["result"]["x"]]
 
 
+def test_a_run_also_starts_from_its_known_points(rider, tmp_path):
+    """known_points.json in the checkpoint directory adds anchors to the runs it names, and
+    only to them: one of the run's starts begins at the known point."""
+    ck = tmp_path / "ck"
+    ck.mkdir()
+    space = DesignSpace("circular")
+    x_known = space.effort_start() * 0.97 + space.lower * 0.03
+    (ck / M.KNOWN_POINTS_FILE).write_text(json.dumps(
+        {"tendon5-90rpm-circular": [{"x": x_known.tolist(), "power_W": None,
+                                      "note": "a test point"}]}))
+    assert list(M.known_points(str(ck))) == ["tendon5-90rpm-circular"]
+    assert M.known_points(str(tmp_path / "none")) == {}
+    two = dict(TINY, starts=2, max_starts=2)  # a start per anchor
+    out = study.model_sensitivity(rider, alternatives=["default", "tendon5"], cadences=(90,),
+                                  rings=("circular",), max_evals=4, cv_options=two,
+                                  checkpoint_dir=str(ck))
+    runs = {r["alternative"]: r for r in out["runs"]}
+    assert "x0" not in runs["default"]["settings"]
+    assert runs["tendon5"]["settings"]["x0"] == [runs["default"]["result"]["x"],
+                                                 pytest.approx(x_known.tolist(), abs=0)]
+    anchors = {s["anchor"] for s in runs["tendon5"]["result"]["starts"]}
+    assert 1 in anchors
+
+
 def test_report_commands_name_the_cadence_a_group_continues_from():
     """A group of cadences without the middle one (60 and 120 rpm with fewer alternatives than
     at 90) is resumed with 90 rpm named too: else 60 rpm would be the middle of its own command

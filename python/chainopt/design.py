@@ -132,13 +132,46 @@ class DesignSpace:
     def recenter(self, x) -> np.ndarray:
         """The same design away from bounds that are not limits: each mu wrapped into [0, 1)
         (the excitation is periodic in mu, :meth:`exc_vector`), so that a burst centre held at
-        -0.25 or 1.25 can move on, and (a, b) at geometric mean 1 (:meth:`rescale_ring`).  The
-        power and its gradient are the same at both points (dP/da scales by the factor, see
-        :func:`chainopt.optimize`)."""
+        -0.25 or 1.25 can move on, the ring's phi in [45, 135) deg (:meth:`turn_ring`), so
+        that an orientation near 0 or 180 deg is not held at phi's bounds, and (a, b) at
+        geometric mean 1 (:meth:`rescale_ring`).  The power is the same at both points and
+        the gradient maps as :func:`chainopt.optimize` derives."""
         x = np.array(x, float)
         mu = np.arange(len(GROUPS)) * 4 + 1
         x[mu] = np.mod(x[mu], 1.0)
-        return self.rescale_ring(x)
+        return self.rescale_ring(self.turn_ring(x)[0])
+
+    def turn_ring(self, x) -> tuple[np.ndarray, bool]:
+        """(x with the ring's phi in [45, 135) deg, whether it turned): eq. (2) turned by a
+        quarter turn with its axes exchanged is the same ring, (a, b, n1, n2, phi) ->
+        (b, a, n2, n1, phi + 90 deg) (its radius agrees to 1e-16, tests/test_converge.py), and
+        phi is periodic over 180 deg; the ellipse exchanges a and b."""
+        x = np.array(x, float)
+        if not self.free_ring:
+            return x, False
+        k = list(self.ring_index)
+        i = {name: N_EXC + k.index(j) for j, name in enumerate(("a", "b", "n1", "n2", "phi"))
+             if j in k}
+        phi = x[i["phi"]]
+        if 45.0 <= phi < 135.0:
+            return x, False
+        x[i["phi"]] = phi + 90.0 if phi < 45.0 else phi - 90.0
+        x[[i["a"], i["b"]]] = x[[i["b"], i["a"]]]
+        if "n1" in i:
+            x[[i["n1"], i["n2"]]] = x[[i["n2"], i["n1"]]]
+        return x, True
+
+    def turn_gradient(self, g) -> np.ndarray:
+        """dP/dx at the turned point (:meth:`turn_ring`) from dP/dx before the turn: the
+        exchanged variables exchange their derivatives, dP/dphi is unchanged (a shift)."""
+        g = np.array(g, float)
+        k = list(self.ring_index)
+        ia, ib = N_EXC + k.index(0), N_EXC + k.index(1)
+        g[[ia, ib]] = g[[ib, ia]]
+        if 2 in k:
+            i1, i2 = N_EXC + k.index(2), N_EXC + k.index(3)
+            g[[i1, i2]] = g[[i2, i1]]
+        return g
 
     def fixed_ring(self) -> Chainring | None:
         """The ring when it is not optimized (None for a free ring)."""

@@ -9,6 +9,12 @@ table, the tornado charts and the conclusion.
 Every run is saved when it finishes (``checkpoint_dir/<alternative>-<rpm>rpm-<ring>.json``) and
 checkpointed while it runs (the optimizer's own checkpoint, ``.ckpt`` beside it), so that a
 stopped study continues with ``resume=True`` where it stopped.
+
+A design known to be good for a run (found by an earlier version of it) is kept in
+``checkpoint_dir/known_points.json`` (:data:`KNOWN_POINTS_FILE`), ``{"<alternative>-<rpm>rpm-<ring>":
+[{"x": [...], "power_W": ..., "note": ...}, ...]}``: the run starts from each of them too (one
+more anchor of method ``"converge"``), so that its result is at least as good as the best
+design ever seen for it.
 """
 
 from __future__ import annotations
@@ -30,7 +36,8 @@ from .rider import RAJAGOPAL_WRAP_FILE, Rider
 __all__ = ["Alternative", "ALTERNATIVES", "DEFAULT_ORDER", "MODEL_CV_OPTIONS", "model_sensitivity",
            "load_model_sensitivity", "saved_paper_anneal", "load_paper_anneals",
            "paper_anneal", "alternative_rider", "GOFFE_SA", "ring_path", "saved_ring_path",
-           "load_ring_paths", "PATH_POINTS", "edge_diagnosis", "EDGE_START_OFFSETS_DEG"]
+           "load_ring_paths", "PATH_POINTS", "edge_diagnosis", "EDGE_START_OFFSETS_DEG",
+           "known_points", "KNOWN_POINTS_FILE"]
 
 
 @dataclass(frozen=True)
@@ -208,6 +215,21 @@ def _run_file(ckdir, name, cad, ring):
     return os.path.join(ckdir, f"{name}-{cad:g}rpm-{ring}")
 
 
+#: the file of a checkpoint directory that holds known designs per run (module docstring)
+KNOWN_POINTS_FILE = "known_points.json"
+
+
+def known_points(checkpoint_dir) -> dict:
+    """``{run name: [x, ...]}`` of ``checkpoint_dir``'s :data:`KNOWN_POINTS_FILE` ({} without
+    one): the designs each run also starts from."""
+    path = os.path.join(checkpoint_dir, KNOWN_POINTS_FILE) if checkpoint_dir else None
+    if not path or not os.path.exists(path):
+        return {}
+    with open(path, encoding="utf-8") as fh:
+        raw = json.load(fh)
+    return {k: [np.asarray(p["x"], float) for p in v] for k, v in raw.items()}
+
+
 def _alternatives_info(names) -> dict:
     """name -> {"factor", "label", "source"} of each of ``names`` (the default rider's row
     included), as the study's result carries them."""
@@ -358,24 +380,27 @@ def model_sensitivity(rider: Rider | None = None, alternatives=None, cadences=(9
         # of method "converge" (at 120 rpm the default rider's circle from full effort alone
         # agreed on 1010.6 W, from the 90-rpm optimum it reaches 1052.7 W; docs/reproduce)
         runs, best = [], {}
+        known = known_points(checkpoint_dir)
 
-        def anchors(n, prev, g, first):
-            """`first`, then rider n's own optimum at cadence prev if it has one"""
+        def anchors(n, prev, g, first, c):
+            """`first`, then rider n's own optimum at cadence prev if it has one, then the
+            run's known points"""
             own = best.get((n, prev, g)) if prev is not None else None
-            if own is None:
+            more = ([] if own is None else [own]) + known.get(f"{n}-{c:g}rpm-{g}", [])
+            if not more:
                 return first
             lead = DesignSpace(g).effort_start() if first is None else first
-            return np.array([lead, own])
+            return np.array([lead, *more])
 
         for c, prev in continuation_order(cads).items():
             base = map_study(_sensitivity_task,
-                             [task(BASELINE, c, g, anchors(BASELINE, prev, g, None))
+                             [task(BASELINE, c, g, anchors(BASELINE, prev, g, None, c))
                               for g in rings],
                              executor=executor, progress=progress)
             for r in base:
                 best[(BASELINE, c, r["ring"])] = r["result"]["x"]
             rest = map_study(_sensitivity_task,
-                             [task(n, c, g, anchors(n, prev, g, best[(BASELINE, c, g)]))
+                             [task(n, c, g, anchors(n, prev, g, best[(BASELINE, c, g)], c))
                               for n in names if n != BASELINE for g in rings],
                              executor=executor, progress=progress)
             for r in rest:

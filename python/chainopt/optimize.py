@@ -508,15 +508,19 @@ def _value_grad_at(obj, x):
 
 
 def _rescaled(obj, x, v, g):
-    """x recentred (:meth:`DesignSpace.recenter`: mu wrapped into [0, 1), the ring's (a, b)
-    at geometric mean 1; the same design) and its gradient: mu's shift leaves dP/dmu as it is
-    (P is periodic in mu); with a' = a / s, dP/da' = s dP/da (derived: P depends on a/b
-    only)."""
+    """x recentred (:meth:`DesignSpace.recenter`: mu wrapped into [0, 1), the ring's phi in
+    [45, 135) deg, its (a, b) at geometric mean 1; the same design) and its gradient: mu's
+    shift leaves dP/dmu as it is (P is periodic in mu), as phi's does; a quarter turn exchanges
+    dP/da and dP/db (and dP/dn1, dP/dn2; :meth:`DesignSpace.turn_gradient`); with a' = a / s,
+    dP/da' = s dP/da (derived: P depends on a/b only)."""
     space = obj.space
     xr = space.recenter(x)
     if g is None:
         return xr, g
     g = np.array(g, float)
+    x, turned = space.turn_ring(x)
+    if turned:
+        g = space.turn_gradient(g)
     if space.free_ring:
         s_ = math.sqrt(x[N_EXC] * x[N_EXC + 1])
         if not np.allclose(xr[N_EXC:N_EXC + 2] * s_, x[N_EXC:N_EXC + 2], rtol=1e-12):
