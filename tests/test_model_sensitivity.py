@@ -40,12 +40,13 @@ def test_every_alternative_changes_only_what_it_names(rider):
         assert alt.source and alt.factor and alt.label
         assert alt.versus == "default" or alt.versus in M.ALTERNATIVES, name
     assert M.alternative_rider("default", base) is base
-    # the saddle moves the hip 2 cm along the line through it and the crank centre
-    up = M.alternative_rider("saddle+2cm", base)
-    d0, d1 = math.hypot(base.hip_x, base.hip_y), math.hypot(up.hip_x, up.hip_y)
-    assert d1 - d0 == pytest.approx(0.02, abs=1e-12)
-    assert math.atan2(up.hip_y, up.hip_x) == pytest.approx(math.atan2(base.hip_y, base.hip_x),
-                                                           abs=1e-12)
+    # the saddle moves the hip 2 cm (1 cm) along the line through it and the crank centre
+    for name, dz in (("saddle+2cm", 0.02), ("saddle+1cm", 0.01), ("saddle-2cm", -0.02)):
+        up = M.alternative_rider(name, base)
+        d0, d1 = math.hypot(base.hip_x, base.hip_y), math.hypot(up.hip_x, up.hip_y)
+        assert d1 - d0 == pytest.approx(dz, abs=1e-12)
+        assert math.atan2(up.hip_y, up.hip_x) == pytest.approx(
+            math.atan2(base.hip_y, base.hip_x), abs=1e-12)
     # the eccentric plateau exists on a rational curve only: measured against that curve's row
     e = M.alternative_rider("ecc1.4", base)
     assert (e.fv_curve, e.fv_eccentric_max) == ("hill", 1.4)

@@ -113,6 +113,11 @@ ALTERNATIVES = {
                              "Thelen 2003, gait2392's own muscle class: Af 0.25, Flen 1.8, "
                              "vmax scaled by 0.25 + 0.75 a (notes/literature sec. 3.2)"),
     "saddle+2cm": Alternative("saddle height", "+2 cm", _seat(+0.02), _FIT),
+    "saddle+1cm": Alternative("saddle height", "+1 cm", _seat(+0.01),
+                              _FIT + "; +1 cm: at +2 cm the optimum straightens the knee into "
+                              "the straight-knee stop (3.5 deg flexion at 90 rpm), where the "
+                              "leg's one coordinate cannot follow it on, so the runs there "
+                              "cannot be certified"),
     "saddle-2cm": Alternative("saddle height", "-2 cm", _seat(-0.02), _FIT),
     "tilt+10": Alternative("pelvis tilt", "-10 deg (upright)",
                            _shift("pelvis_tilt_deg", +10.0),
