@@ -288,6 +288,11 @@ def test_edge_diagnosis_reports_joint_extremes_and_the_step(ms, rider):
     if d["step_power_W"] is not None:
         assert d["step_power_W"] >= d["power_W"] - 1e-3 * abs(d["power_W"])
         assert d["other_starts"] is None  # tried only where the step fails
+    # the periodicity check: revolution 20 of the best point against the same run at the
+    # cycles' own count (a tiny-budget design near the default excitation settles: measured
+    # 5.9e-7 relative and a change of 1.3e-4 deg at rtol 1e-7; bounds 1e-5 and 2e-3 deg)
+    assert d["long_power_W"] == pytest.approx(d["power_W"], rel=1e-5)
+    assert abs(d["long_drift_deg"]) < 2e-3
 
 
 def test_edge_lines_say_which_other_starts_simulate(ms):
@@ -306,7 +311,12 @@ def test_edge_lines_say_which_other_starts_simulate(ms):
     assert "| right leg: CVODE failed (revolution 1) | -30 deg: 812.86 W; 0 deg: 812.86 W; " \
         "the others fail |" in t
     none = dict(e, other_starts={-40.0: None, -30.0: None})
-    assert "| fails from -40, -30 deg too |" in "\n".join(_edge_lines(out, {key: none}))
+    assert "| fails from -40, -30 deg too | - |" in "\n".join(_edge_lines(out, {key: none}))
+    # the periodicity column: power and foot-angle change at revolution 20, or that it fails
+    drift = dict(none, long_power_W=979.5304, long_drift_deg=-1.702)
+    assert "| 979.53 W, -1.7 deg |" in "\n".join(_edge_lines(out, {key: drift}))
+    failed = dict(none, long_power_W=None, long_drift_deg=None)
+    assert "| fails |" in "\n".join(_edge_lines(out, {key: failed}))
     assert M.EDGE_START_OFFSETS_DEG == (-20.0, -10.0, 10.0, 20.0)
 
 

@@ -338,6 +338,8 @@ def edge_diagnoses(ms: dict, rider=None) -> dict:
 
 def _edge_lines(ms, edges) -> list:
     """The section on the runs that are not certified: where each optimizer stopped and why."""
+    from .model_study import EDGE_LONG_REVOLUTIONS
+
     bad = [r for r in ms["runs"] if not _certified(r)]
     if not bad:
         return []
@@ -350,19 +352,23 @@ def _edge_lines(ms, edges) -> list:
              "point (knee flexion, ankle dorsiflexion +) show which edge it is; the "
              "published pedaling envelope is knee flexion 20-113 "
              "deg, ankle -10 to +25 deg (`chainopt.joint_ranges`).  A failure in revolution 1 "
-             "is one of the start transient, before the analysed revolution.  Where the step "
-             "fails, the last column starts the same stepped design from other initial pedal "
-             "angles (the default is the rider's -20 deg): the steady cycle does not depend on "
-             "the start, so where one of them simulates, that edge is the start transient's "
-             "(`model_study.edge_diagnosis`).", "",
+             "is one of the start transient, before the analysed revolution; the simulation "
+             "has then started again from initial foot angles 10 and 20 deg either side of the "
+             "rider's -20 deg (start retries, `docs/model.md`), and failed from each.  Where "
+             "the step fails later, the next column starts the same stepped design from those "
+             "initial foot angles: the steady cycle does not depend on the start, so where one "
+             "of them simulates, that edge is the start transient's.  The last column runs "
+             f"the best point for {EDGE_LONG_REVOLUTIONS} revolutions (the optimizers' "
+             "objective sees 4, 6 at 120 rpm): its power then and its foot angle's change over "
+             "that revolution, 0 for a periodic motion (`model_study.edge_diagnosis`).", "",
              "| alternative | rpm | ring | W | starts agreeing | knee flexion min deg | ankle "
              "deg | a step of 1e-4 along the projected gradient | the step from other initial "
-             "pedal angles |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+             f"pedal angles | revolution {EDGE_LONG_REVOLUTIONS}: W, foot angle's change |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in bad:
         c = Certificate.from_dict(r["certificate"])
         e = edges.get((r["alternative"], float(r["cadence_rpm"]), r["ring"]))
-        other = "-"
+        other = long = "-"
         if e is None:
             knee = ankle = "-"
             step = r["result"].get("message", "")
@@ -379,9 +385,13 @@ def _edge_lines(ms, edges) -> list:
                 other = "fails from " + ", ".join(f"{float(a):g}" for a in tried) + " deg too"
             elif ok:
                 other = "; ".join(ok) + ("; the others fail" if len(ok) < len(tried) else "")
+            if e.get("long_power_W") is not None:
+                long = f"{e['long_power_W']:.2f} W, {e['long_drift_deg']:+.3g} deg"
+            elif "long_power_W" in e:
+                long = "fails"
         lines.append(f"| {r['alternative']} | {float(r['cadence_rpm']):g} | {r['ring']} | "
                      f"{r['mean_crank_power_W']:.2f} | {c.starts_agreeing}/{c.starts} | "
-                     f"{knee} | {ankle} | {step} | {other} |")
+                     f"{knee} | {ankle} | {step} | {other} | {long} |")
     return lines + [""]
 
 
@@ -484,7 +494,10 @@ def _reproduce_lines(ms, anneals, paths, out) -> list:
         cmds.append(cmd)
     cmds.append(f"chainopt model-sensitivity --out {out} --report-only")
     return (["To make this report, or continue it from its checkpoints (each run and the "
-             "annealing resume where they stopped):", "", "```"] + cmds + ["```", ""])
+             "annealing resume where they stopped):", "", "```"] + cmds + ["```", "",
+             "A run also starts from the designs `checkpoints/known_points.json` holds for it "
+             "(`chainopt.model_study.known_points`): the best designs earlier versions of "
+             "those runs found, so that a run ends at least as high.", ""])
 
 
 def write_model_sensitivity(ms: dict, out: str, *, rider=None, anneals=(), paths=(),

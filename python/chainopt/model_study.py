@@ -37,7 +37,7 @@ __all__ = ["Alternative", "ALTERNATIVES", "DEFAULT_ORDER", "MODEL_CV_OPTIONS", "
            "load_model_sensitivity", "saved_paper_anneal", "load_paper_anneals",
            "paper_anneal", "alternative_rider", "GOFFE_SA", "ring_path", "saved_ring_path",
            "load_ring_paths", "PATH_POINTS", "edge_diagnosis", "EDGE_START_OFFSETS_DEG",
-           "known_points", "KNOWN_POINTS_FILE"]
+           "EDGE_LONG_REVOLUTIONS", "known_points", "KNOWN_POINTS_FILE"]
 
 
 @dataclass(frozen=True)
@@ -681,6 +681,9 @@ def load_ring_paths(checkpoint_dir: str) -> list:
 #: initial pedal angles (offsets from the rider's pedal_angle0_deg) edge_diagnosis tries where the
 #: step fails: the steady cycle does not depend on the start, the start transient does
 EDGE_START_OFFSETS_DEG = (-20.0, -10.0, 10.0, 20.0)
+#: revolutions of edge_diagnosis's periodicity check (the optimizers' objective sees at most 4,
+#: or 6 at 120 rpm)
+EDGE_LONG_REVOLUTIONS = 20
 
 
 def edge_diagnosis(run: dict, rider: Rider | None = None, *, step: float = 1e-4) -> dict:
@@ -691,7 +694,11 @@ def edge_diagnosis(run: dict, rider: Rider | None = None, *, step: float = 1e-4)
     the failure's reason.  Where the step fails, ``other_starts`` holds, for each initial pedal
     angle of :data:`EDGE_START_OFFSETS_DEG` (in the world, deg), the stepped design's power
     started there (None where it fails too): where one simulates, that edge is the start
-    transient's, not the steady cycle's.  ``run``: one of :func:`model_sensitivity`'s runs."""
+    transient's, not the steady cycle's.  ``long_power_W`` and ``long_drift_deg``: the best
+    point's power over revolution :data:`EDGE_LONG_REVOLUTIONS` and its foot angle's change over
+    that revolution (None if it fails): whether its motion is periodic, or a transient the
+    optimizers' few revolutions did not see the end of.  ``run``: one of
+    :func:`model_sensitivity`'s runs."""
     from . import joint_ranges
     from .errors import ChainoptError
     from .objective import bounds_held, gradient, projected_gradient
@@ -709,8 +716,17 @@ def edge_diagnosis(run: dict, rider: Rider | None = None, *, step: float = 1e-4)
            "knee_flexion_min_deg": rows["knee"].min, "knee_flexion_max_deg": rows["knee"].max,
            "ankle_min_deg": rows["ankle"].min, "ankle_max_deg": rows["ankle"].max,
            "step": step, "step_power_W": None, "step_failure": None, "step_revolution": None,
-           "other_starts": None,
+           "other_starts": None, "long_power_W": None, "long_drift_deg": None,
            "limits": [str(w.message) for w in seen if "model limits" in str(w.message)]}
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            long = simulate(rider, ring, exc, cad, cycles=EDGE_LONG_REVOLUTIONS, rtol=1e-7,
+                            atol=1e-7, record=False)
+        out["long_power_W"] = float(long.mean_crank_power)
+        out["long_drift_deg"] = float(long.stats["drift_deg"][0])
+    except ChainoptError:
+        pass
     try:
         p, g = gradient(rider, cad, x, ring=run["ring"], rtol=1e-7)
     except ChainoptError as exc_:
