@@ -485,20 +485,20 @@ def test_converge_judges_starts_by_the_periodic_power(rider, monkeypatch):
 
 
 def test_converge_drops_a_start_whose_periodic_check_fails(rider, monkeypatch):
-    """A start end whose periodic check does not simulate (both legs from the rider's start)
-    is no result: its power is nan, its gradient-path power kept, and the best start is
-    another one."""
+    """A start whose end and start point both fail the periodic check (both legs from the
+    rider's start) is no result: its power is nan, its gradient-path power kept, and the best
+    start is another one."""
     import sys
 
     O = sys.modules["chainopt.optimize"]
     real = O.periodic_power
     calls = []
 
-    def fail_first(obj, x, *a, **k):
+    def fail_first_two(obj, x, *a, **k):
         calls.append(1)
-        return math.nan if len(calls) == 1 else real(obj, x, *a, **k)
+        return math.nan if len(calls) <= 2 else real(obj, x, *a, **k)
 
-    monkeypatch.setattr(O, "periodic_power", fail_first)
+    monkeypatch.setattr(O, "periodic_power", fail_first_two)
     cv = {"starts": 2, "max_starts": 2, "round_evals": 2, "rtol": 1e-5}
     r = chainopt.optimize(rider, 90, ring="circular", max_evals=6, threads=2, progress=False,
                           cv_options=cv)
@@ -506,10 +506,39 @@ def test_converge_drops_a_start_whose_periodic_check_fails(rider, monkeypatch):
     assert math.isnan(first.mean_crank_power)
     assert math.isfinite(first.path_power)
     assert "periodic check failed" in first.message and "not used" in first.message
+    assert "start point kept" not in first.message
     other = next(e for e in r.starts if e.seed != 0)
     assert math.isfinite(other.mean_crank_power)
     assert r.mean_crank_power == other.mean_crank_power
     assert r.starts[0] is other
+
+
+def test_converge_keeps_the_start_point_where_only_the_end_fails_the_check(rider, monkeypatch):
+    """Where the end of a start fails the periodic check but its start point passes, the
+    start point stands for the start (its periodic power, not converged): a start never ranks
+    below the design it began at."""
+    import sys
+
+    O = sys.modules["chainopt.optimize"]
+    real = O.periodic_power
+    calls = []
+
+    def fail_first(obj, x, *a, **k):
+        calls.append(np.array(x, float))
+        return math.nan if len(calls) == 1 else real(obj, x, *a, **k)
+
+    monkeypatch.setattr(O, "periodic_power", fail_first)
+    cv = {"starts": 2, "max_starts": 2, "round_evals": 2, "rtol": 1e-5}
+    x0 = DesignSpace("circular").effort_start()
+    r = chainopt.optimize(rider, 90, ring="circular", max_evals=6, threads=2, progress=False,
+                          cv_options=cv, x0=x0)
+    first = next(e for e in r.starts if e.seed == 0)
+    assert np.array_equal(first.x, x0)  # the first start begins at its anchor
+    assert np.array_equal(calls[1], x0)
+    assert first.mean_crank_power == real(Objective(rider, 90, DesignSpace("circular")), x0)
+    assert not first.certificate.converged
+    assert "periodic check failed" in first.message and "start point kept" in first.message
+    assert math.isnan(first.path_power)
 
 
 def _spy_on_x0(monkeypatch) -> dict:

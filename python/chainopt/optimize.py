@@ -743,6 +743,7 @@ def _converge(obj, space, x0, max_evals, seed, chains, sa_options, bar, cv, free
                 except AccuracyError:
                     per_p = math.nan
             m = f"{cv['local']}: {m}"
+            p0 = math.nan
             if not math.isfinite(per_p):
                 # both legs from the rider's initial state do not simulate (a leg that cannot
                 # follow the pedal, or a failed energy balance): the gradient stage's path (one
@@ -752,11 +753,26 @@ def _converge(obj, space, x0, max_evals, seed, chains, sa_options, bar, cv, free
                 # the rider's start, above the 755.7-W optimum of docs/model_sensitivity)
                 m += (f"; the periodic check failed (both legs from the rider's start do not "
                       f"simulate): not used, {pp:.2f} W on the gradient stage's path")
+                # its start point, where that passes, stands for the start instead (not
+                # converged): a start never ranks below the design it began at (a known point
+                # of docs/model_sensitivity, 812.69 W, whose start climbed to 814.19 W where
+                # the periodic check fails, would otherwise leave the run at 803.64 W)
+                if steady:
+                    try:
+                        p0 = periodic_power(obj, xs)
+                    except AccuracyError:
+                        p0 = math.nan
+                if math.isfinite(p0):
+                    m += f"; its start point kept: {p0:.2f} W"
             elif abs(per_p / pp - 1.0) > AGREE_TOL:
                 m += (f"; periodic power {per_p:.2f} W against {pp:.2f} W on the gradient "
                       f"stage's path: the motion settles slowly")
-            ends.append(StartEnd(np.asarray(x, float), per_p, cert, seed + k, obj.nfev - n0,
-                                 gmsg + m, a, pp))
+            if math.isfinite(p0):
+                ends.append(StartEnd(np.asarray(xs, float), p0, Certificate(rtol=obj.rtol),
+                                     seed + k, obj.nfev - n0, gmsg + m, a))
+            else:
+                ends.append(StartEnd(np.asarray(x, float), per_p, cert, seed + k,
+                                     obj.nfev - n0, gmsg + m, a, pp))
         if ckpt is not None and not obj.interrupt:
             ckpt.entry["converge"] = {"starts": [e.as_dict() for e in ends],
                                       "objective": obj.state(), "ngrad": obj.ngrad,
