@@ -384,6 +384,27 @@ def test_other_cadences_continue_from_each_riders_neighbouring_optimum(rider, tm
         runs[("default", 120.0)]["result"]["x"], runs[("tendon5", 90.0)]["result"]["x"]]
 
 
+def test_the_retry_keeps_the_higher_power_unless_a_certified_one_agrees():
+    """After an uncertified warm start, the effort start's result is kept where its power is
+    higher, or where it is certified and within AGREE_TOL (0.1 %) of the warm start's; a
+    certified optimum lower than a design already found is not kept."""
+    from types import SimpleNamespace as NS
+
+    from chainopt.optimize import AGREE_TOL
+
+    def res(p, certified):
+        return NS(mean_crank_power=p, certificate=NS(converged=certified,
+                                                     starts_agreeing=3 if certified else 1))
+
+    warm = res(1035.72, False)
+    assert not M._keep_second(warm, res(1029.29, True))  # 0.62 % lower: the warm one stays
+    assert M._keep_second(warm, res(1035.72 * (1 - 0.5 * AGREE_TOL), True))
+    assert not M._keep_second(warm, res(1035.72 * (1 - 0.5 * AGREE_TOL), False))
+    assert M._keep_second(warm, res(1040.0, False))  # higher, certified or not
+    assert M._keep_second(res(math.nan, False), res(900.0, False))
+    assert not M._keep_second(warm, res(math.nan, False))
+
+
 def test_a_run_also_starts_from_its_known_points(rider, tmp_path):
     """known_points.json in the checkpoint directory adds anchors to the runs it names, and
     only to them: one of the run's starts begins at the known point."""

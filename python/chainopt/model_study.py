@@ -11,10 +11,10 @@ checkpointed while it runs (the optimizer's own checkpoint, ``.ckpt`` beside it)
 stopped study continues with ``resume=True`` where it stopped.
 
 A design known to be good for a run (found by an earlier version of it) is kept in
-``checkpoint_dir/known_points.json`` (:data:`KNOWN_POINTS_FILE`), ``{"<alternative>-<rpm>rpm-<ring>":
-[{"x": [...], "power_W": ..., "note": ...}, ...]}``: the run starts from each of them too (one
-more anchor of method ``"converge"``), so that its result is at least as good as the best
-design ever seen for it.
+``checkpoint_dir/known_points.json`` (:data:`KNOWN_POINTS_FILE`),
+``{"<alternative>-<rpm>rpm-<ring>": [{"x": [...], "power_W": ..., "note": ...}, ...]}``: the
+run starts from each of them too (one more anchor of method ``"converge"``), so that its result
+is at least as good as the best design ever seen for it.
 """
 
 from __future__ import annotations
@@ -253,6 +253,19 @@ def _certified_result(r) -> bool:
     return bool(c.converged) and (c.starts_agreeing or 0) >= CONVERGE["agree"]
 
 
+def _keep_second(r, r2) -> bool:
+    """Whether r2 (the effort start's optimization) is kept over r (the warm start's): where
+    its power is higher, or where it is certified and within AGREE_TOL of r's."""
+    from .optimize import AGREE_TOL
+
+    p, p2 = r.mean_crank_power, r2.mean_crank_power
+    if not math.isfinite(p2):
+        return False
+    if not math.isfinite(p) or p2 > p:
+        return True
+    return _certified_result(r2) and p2 >= p - AGREE_TOL * abs(p)
+
+
 def continuation_order(cadences) -> dict:
     """Which cadence each cadence's optimizations continue from: the middle one of the sorted
     cadences (the lower middle for an even count) from none, every other from its neighbour
@@ -298,14 +311,16 @@ def _sensitivity_task(task: dict) -> dict:
     retry = None
     if x0 is not None and not _certified_result(r):
         # the default rider's optimum is not this rider's basin (saddle +2 cm at 90 rpm: 1 of
-        # 12 warm starts agreed): the same optimization from the effort start, and the result
-        # that is certified (else the higher power)
+        # 12 warm starts agreed): the same optimization from the effort start; the higher
+        # power is kept, and the effort start's certified result where it is within AGREE_TOL
+        # of the warm start's (a certified optimum lower than a design already found is no
+        # optimum: the warm start's 1035.72 W against the effort start's certified 1029.29 W
+        # on the Rajagopal-wrapped ellipse at 90 rpm)
         r2 = run(None, "-effort")
         retry = {"warm_start_W": r.mean_crank_power, "effort_start_W": r2.mean_crank_power,
                  "warm_start_certificate": r.certificate.summary(),
                  "effort_start_certificate": r2.certificate.summary()}
-        if _certified_result(r2) or (not _certified_result(r) and
-                                     r2.mean_crank_power > r.mean_crank_power):
+        if _keep_second(r, r2):
             r = r2
         retry["kept"] = "effort start" if r is r2 else "warm start"
 
