@@ -273,9 +273,18 @@ def _details_lines(ms, hip_range, cad=90.0) -> list:
 
     def effect(name):
         d = _row_delta(ms, cad, name)
-        return ("not in this study" if d is None else
-                f"ellipse ratio {d[0]:+.3f}, major axis {d[1]:+.1f} deg, gain {d[2]:+.2f} "
-                "points")
+        if d is not None:
+            return (f"ellipse ratio {d[0]:+.3f}, major axis {d[1]:+.1f} deg, gain {d[2]:+.2f} "
+                    "points")
+        runs = [r for r in ms["runs"] if r["alternative"] == name and r["ring"] == "ellipse"
+                and float(r["cadence_rpm"]) == float(cad)]
+        if not runs or _certified(runs[0]):
+            return "not in this study"
+        r, c = runs[0], Certificate.from_dict(runs[0]["certificate"])
+        return (f"an amount this study cannot give: that ellipse is not certified (best found "
+                f"ratio {r['ratio']:.3f} at {r['orientation_deg']:.1f} deg, "
+                f"{r['mean_crank_power_W']:.2f} W, {c.starts_agreeing} of {c.starts} starts "
+                "agreeing)")
 
     lines = [f"## The four model details of the OpenSim cross-check ({cad:g} rpm)", ""]
     lines.append("- **Smoothing at the conditional path points** (+-3 deg, kept): +-1 deg "
