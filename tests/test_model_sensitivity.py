@@ -340,7 +340,9 @@ def test_report_names_the_commands_that_make_it(ms):
     lines = _reproduce_lines(out, ann, [_fake_path([4.4, 2.4])], "docs/ms")
     assert ("chainopt model-sensitivity --out docs/ms --resume --cadences 90 --rings circular "
             "ellipse --alternatives default tendon5 --anneal 12 --path") in lines
-    assert lines[-3] == "chainopt model-sensitivity --out docs/ms --report-only"
+    assert lines[lines.index("```", 3) - 1] == \
+        "chainopt model-sensitivity --out docs/ms --report-only"
+    assert any("known_points.json" in ln for ln in lines)  # the runs' extra anchors
     # every command parses
     from chainopt.cli import build_parser
     for cmd in lines:
