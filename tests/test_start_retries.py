@@ -47,7 +47,7 @@ def test_without_retries_the_start_transient_fails(rider):
 
 def test_a_retry_gives_the_steady_cycle(rider, reference):
     """The retried run settles on the same cycle: its power against six revolutions at rtol 1e-9
-    from a start that works (measured 1.3e-4: the steady test's cycle_tol 1e-4 at rtol 1e-5
+    from a start that works (measured 1.1e-4: the steady test's cycle_tol 1e-4 at rtol 1e-5
     bounds the estimated error, and the remainders of the two starts' transients differ; the
     bound is test_cycles_legs' 5e-4)."""
     r = simulate(rider, Chainring.circular(), cadence_rpm=90, record=True)
