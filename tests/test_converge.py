@@ -205,9 +205,12 @@ def test_recenter_turns_phi_away_from_its_periodic_bounds(rider, kind, ring):
     xr2, g2 = _rescaled(o, x, p0, g0)
     assert np.array_equal(xr2, xr)
     assert np.abs(g2 - g1).max() <= 1e-6 * np.linalg.norm(g1)
-    # inside [45, 135) nothing turns
+    # inside [45, 135) nothing turns, nor does a ring that a quarter turn leaves as it is
     x[-1] = 100.0
     assert space.turn_ring(x)[1] is False
+    c = space.circle_start()
+    assert c[-1] < 45.0 and space.turn_ring(c)[1] is False
+    assert np.array_equal(space.recenter(c), space.rescale_ring(c))
 
 
 def test_ellipse_design_space_and_gradient(rider):

@@ -145,7 +145,10 @@ class DesignSpace:
         """(x with the ring's phi in [45, 135) deg, whether it turned): eq. (2) turned by a
         quarter turn with its axes exchanged is the same ring, (a, b, n1, n2, phi) ->
         (b, a, n2, n1, phi + 90 deg) (its radius agrees to 1e-16, tests/test_converge.py), and
-        phi is periodic over 180 deg; the ellipse exchanges a and b."""
+        phi is periodic over 180 deg; the ellipse exchanges a and b.  A ring with a = b and
+        n1 = n2 (the circle) is left as it is: phi does not change it, and the turned one
+        would be computed along other rounding (the circular start of a free ring keeps its
+        power to the bit)."""
         x = np.array(x, float)
         if not self.free_ring:
             return x, False
@@ -155,6 +158,8 @@ class DesignSpace:
         phi = x[i["phi"]]
         if 45.0 <= phi < 135.0:
             return x, False
+        if x[i["a"]] == x[i["b"]] and ("n1" not in i or x[i["n1"]] == x[i["n2"]]):
+            return x, False  # a quarter turn is this ring's symmetry: phi does not act
         x[i["phi"]] = phi + 90.0 if phi < 45.0 else phi - 90.0
         x[[i["a"], i["b"]]] = x[[i["b"], i["a"]]]
         if "n1" in i:
