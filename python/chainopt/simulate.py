@@ -365,13 +365,13 @@ def simulate(rider: Rider, ring: Chainring, excitation: Excitation | None = None
     nodes = V.integer("nodes", nodes, lo=16, hi=8192)
     run = math.radians(_angle_deg("run_angle_deg", run_angle_deg))  # periodic, exactly reduced
     V.boolean("record", record)
-    drift = {}
+    given = {}  # options passed only when given (else the C defaults)
     if drift_tol is not None:
-        drift["drift_tol"] = V.real("drift_tol", drift_tol, lo=0)
+        given["drift_tol"] = V.real("drift_tol", drift_tol, lo=0)
     if drift_max is not None:
-        drift["drift_max"] = V.real("drift_max", drift_max, lo=0)
+        given["drift_max"] = V.real("drift_max", drift_max, lo=0)
     if start_retries is not None:
-        drift["start_retries"] = V.integer("start_retries", start_retries, lo=0, hi=4)
+        given["start_retries"] = V.integer("start_retries", start_retries, lo=0, hi=4)
     spc = samples_per_cycle if record else 0
     t0 = time.perf_counter()
     try:
@@ -381,7 +381,7 @@ def simulate(rider: Rider, ring: Chainring, excitation: Excitation | None = None
                                    nodes=nodes,
                                    rtol=rtol, atol=atol, max_steps=max_steps,
                                    samples_per_cycle=spc,
-                                   linsolver=LINEAR_SOLVERS[linear_solver], **drift)
+                                   linsolver=LINEAR_SOLVERS[linear_solver], **given)
     except ChainoptError as exc:  # raised by the C core: drop the C frame from the traceback
         raise exc.with_traceback(None) from None
     wall = time.perf_counter() - t0
@@ -414,7 +414,7 @@ def simulate(rider: Rider, ring: Chainring, excitation: Excitation | None = None
         legs_off = " and ".join(n for n, ok in zip(("right", "left"), stats["steady"]) if not ok)
         warnings.warn(f"the {legs_off} leg's motion had not settled (mean crank power to "
                       f"{steady_arg[2]:g}, foot angle to "
-                      f"{math.degrees(drift.get('drift_tol', SIMOPT_DEFAULTS['drift_tol'])):.2g}"
+                      f"{math.degrees(given.get('drift_tol', SIMOPT_DEFAULTS['drift_tol'])):.2g}"
                       f" deg a revolution; "
                       f"it changed by {max(map(abs, stats['drift_deg'])):.2g} deg over the "
                       f"last) after {stats['cycles'][0]} revolutions (cycles="
