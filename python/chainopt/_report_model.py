@@ -316,8 +316,8 @@ def _details_lines(ms, hip_range, cad=90.0) -> list:
             "Rajagopal's arms over 20-120 deg instead (`wraps-rajagopal`: RMS 0.82 and 1.21 cm "
             "from them, the default wraps 1.63 and 1.63 cm; "
             "`docs/figures/hip_wrap_moment_arms_rajagopal.png`), and the slack lengths scaled "
-            "to those longer paths, it moves by "
-            f"{effect('wraps-rajagopal')} against the default wraps with scaled slack lengths.")
+            "to those longer paths, it moves against the default wraps with scaled slack "
+            f"lengths by {effect('wraps-rajagopal')}.")
     lines.append("- **Wrapped muscles' slack lengths** (file values kept): scaled to the "
                  f"wrapped path, the optimum moves by {effect('wrap-slack')}.")
     lines.append("- **Ankle axis** (sagittal, kept): the pedal spindle's axis is perpendicular "
