@@ -7,7 +7,6 @@ default wraps."""
 
 import json
 import math
-import os
 
 import numpy as np
 import pytest
@@ -16,7 +15,7 @@ import chainopt
 from chainopt import model_study as M
 from chainopt.rider import RAJAGOPAL_WRAP_FILE
 
-from test_wraps_ref import CM, DATA, KNEE, length, model, r_hip  # noqa: F401 (model: fixture)
+from test_wraps_ref import CM, KNEE, doc, length, model, r_hip  # noqa: F401 (fixtures)
 
 FIT = ("iliacus_r", "psoas_r")
 
@@ -27,19 +26,13 @@ def fit():
         return json.load(f)
 
 
-@pytest.fixture(scope="module")
-def default():
-    with open(os.path.join(DATA, "pedaling_wraps.json"), encoding="utf-8") as f:
-        return json.load(f)
-
-
-def test_gluteal_cylinders_are_the_defaults(fit, default):
-    assert fit["format"] == "chainopt-wraps/1" and sorted(fit["wraps"]) == sorted(default["wraps"])
+def test_gluteal_cylinders_are_the_defaults(fit, doc):
+    assert fit["format"] == "chainopt-wraps/1" and sorted(fit["wraps"]) == sorted(doc["wraps"])
     for m, w in fit["wraps"].items():
         if m not in FIT:
-            assert w == default["wraps"][m], m
+            assert w == doc["wraps"][m], m
         else:
-            assert w["removed_points"] == default["wraps"][m]["removed_points"]
+            assert w["removed_points"] == doc["wraps"][m]["removed_points"]
             assert w["side"] == -1 and w["radius"] >= 0.03 and w["rationale"]
 
 
@@ -67,7 +60,7 @@ def test_the_package_paths_give_the_files_arms(fit, muscle):
 
 
 @pytest.mark.parametrize("muscle, rms_cm", [("iliacus_r", 0.82), ("psoas_r", 1.21)])
-def test_fit_is_closer_to_rajagopal_than_the_default_wraps(fit, default, muscle, rms_cm):
+def test_fit_is_closer_to_rajagopal_than_the_default_wraps(fit, doc, muscle, rms_cm):
     """RMS of (arm - Rajagopal 2016) over hip flexion 20-120 deg: 0.82 and 1.21 cm for the fit
     (the design's numbers, in its rationale), 1.63 and 1.63 cm for the default wraps."""
     tab = fit["target_moment_arms_cm"][muscle]
@@ -77,7 +70,7 @@ def test_fit_is_closer_to_rajagopal_than_the_default_wraps(fit, default, muscle,
     rms = lambda col: float(np.sqrt(np.mean((np.asarray(col)[sel] - raj) ** 2)))  # noqa: E731
     assert rms(tab["chainopt_wrapped"]) == pytest.approx(rms_cm, abs=0.006)
     assert rms(tab["chainopt_wrapped"]) < rms(
-        default["target_moment_arms_cm"][muscle]["chainopt_wrapped"]) - 0.4
+        doc["target_moment_arms_cm"][muscle]["chainopt_wrapped"]) - 0.4
 
 
 def test_the_study_alternative_uses_the_fit_with_scaled_slack(fit):
