@@ -266,6 +266,33 @@ def _keep_second(r, r2) -> bool:
     return _certified_result(r2) and p2 >= p - AGREE_TOL * abs(p)
 
 
+def _wants_basin(cert: dict) -> bool:
+    """A run's best start converged, but fewer than CONVERGE["agree"] starts reached it: the
+    run's basin stage is due (a saved run without one gets it on resume)."""
+    from .optimize import CONVERGE
+
+    return bool(cert["converged"]) and (cert.get("starts_agreeing") or 0) < CONVERGE["agree"]
+
+
+def _other_optimum(r):
+    """The power most starts of r agree on below its best (the highest power that at least
+    CONVERGE["agree"] of its starts reach within AGREE_TOL, below the best's AGREE_TOL band),
+    or None: the lower optimum the starts found where the best is reached by fewer."""
+    from .optimize import AGREE_TOL, CONVERGE
+
+    p = sorted((e.mean_crank_power for e in r.starts if math.isfinite(e.mean_crank_power)),
+               reverse=True)
+    if not p:
+        return None
+    top = p[0]
+    for v in p:
+        if v >= top - AGREE_TOL * abs(top):
+            continue
+        if sum(1 for u in p if v - AGREE_TOL * abs(v) <= u <= v) >= CONVERGE["agree"]:
+            return v
+    return None
+
+
 def continuation_order(cadences) -> dict:
     """Which cadence each cadence's optimizations continue from: the middle one of the sorted
     cadences (the lower middle for an even count) from none, every other from its neighbour
@@ -297,7 +324,8 @@ def _sensitivity_task(task: dict) -> dict:
     if base and task["resume"] and os.path.exists(base + ".json"):
         with open(base + ".json", encoding="utf-8") as fh:
             saved = json.load(fh)
-        if saved.get("settings") == json.loads(json.dumps(settings)):
+        if saved.get("settings") == json.loads(json.dumps(settings)) and (
+                saved.get("basin") is not None or not _wants_basin(saved["certificate"])):
             return saved
     def run(start, tag):
         return optimize(rider, cad, ring=ring, method="converge", seed=task["seed"],
@@ -323,6 +351,21 @@ def _sensitivity_task(task: dict) -> dict:
         if _keep_second(r, r2):
             r = r2
         retry["kept"] = "effort start" if r is r2 else "warm start"
+    basin = None
+    if _wants_basin(r.certificate.as_dict()):
+        # a converged best that no other start reached is a separate local optimum of its own
+        # basin (the Rajagopal-wrapped ellipse at 90 rpm: 1035.72 W from one start, the 10
+        # others agreeing on 1029.29 W): the same optimization from the best design, its
+        # further starts perturbed around it, asks whether starts near it come back to it;
+        # the higher power is kept, as for the retry
+        r3 = run(r.x, "-basin")
+        basin = {"from_W": r.mean_crank_power, "basin_W": r3.mean_crank_power,
+                 "from_certificate": r.certificate.summary(),
+                 "basin_certificate": r3.certificate.summary(),
+                 "other_optimum_W": _other_optimum(r)}
+        if _keep_second(r, r3):
+            r = r3
+        basin["kept"] = "basin" if r is r3 else "first"
 
     out = {"alternative": name, "cadence_rpm": cad, "ring": ring, "settings": settings,
            "mean_crank_power_W": r.mean_crank_power,
@@ -331,7 +374,7 @@ def _sensitivity_task(task: dict) -> dict:
            "certificate": r.certificate.as_dict(), "certificate_text": r.certificate.summary(),
            "bound_notes": r.bound_summary(), "nfev": r.nfev, "wall_time_s": r.wall_time,
            "starts": [start_dict(r, e) for e in r.starts], "result": _opt_to_json(r),
-           "retry": retry}
+           "retry": retry, "basin": basin}
     if base:
         os.makedirs(os.path.dirname(base) or ".", exist_ok=True)
         atomic_write_text(base + ".json", json.dumps(out, indent=1))
@@ -371,7 +414,10 @@ def model_sensitivity(rider: Rider | None = None, alternatives=None, cadences=(9
     rider.  Measured on the default rider at 90 rpm: from the effort start the circle needed
     11 starts for 3 to agree (the others ending at 909 W, or where the leg cannot follow); from
     the default's optimum most alternatives agreed within 3-5 starts.  A warm-started run that
-    is not certified is run again from the effort start (``"retry"`` in its record).  The
+    is not certified is run again from the effort start (``"retry"`` in its record).  A run
+    whose best start converged but that too few starts reached is run once more from that
+    best design, its further starts perturbed around it (``"basin"`` in its record): whether
+    the best is an optimum starts near it come back to (the higher power kept).  The
     cadences run one after the other, the middle one first (:func:`continuation_order`); at
     each other cadence every rider, the default one too, also starts from its own optimum at
     the neighbouring cadence (a second anchor of method ``"converge"``; the default rider's
