@@ -475,3 +475,73 @@ def test_an_alternative_on_top_of_another_is_measured_against_it():
     ms["gains"] = [g for g in ms["gains"] if g["alternative"] != "fv-hill"]
     assert _row_delta(ms, 90.0, "ecc1.4") is None
     assert "against fv-hill" not in "\n".join(conclusion(ms, 90.0))
+
+
+def test_a_converged_best_no_other_start_reached_gets_a_basin_stage(rider, tmp_path,
+                                                                     monkeypatch):
+    """A run whose best start converged but that fewer than CONVERGE["agree"] starts reached
+    is optimized once more from that best design ("basin" in its record, its own checkpoint);
+    the higher power is kept as for the retry; a saved run without the stage gets it on resume
+    and one with it is reused as saved."""
+    import dataclasses
+
+    from chainopt.optimize import Certificate
+
+    calls = []
+    real = M.optimize
+
+    def fake(rider_, cad, *, x0=None, checkpoint=None, **kw):
+        r = real(rider_, cad, x0=x0, checkpoint=checkpoint, **kw)
+        calls.append((checkpoint, None if x0 is None else np.asarray(x0, float), r.x))
+        if not checkpoint.endswith("-basin.ckpt"):  # the first: converged, reached once
+            cert = Certificate(1e-4, (), 0.0, 2, True, 1e-5, 1, 3)
+            r = dataclasses.replace(r, certificate=cert)
+        return r
+
+    monkeypatch.setattr(M, "optimize", fake)
+    ck = str(tmp_path / "ck")
+    kw = dict(cadences=(90,), rings=("circular",), max_evals=4, cv_options=TINY,
+              checkpoint_dir=ck, warm_start=False)
+    out = study.model_sensitivity(rider, alternatives=["default"], resume=True, **kw)
+    (run,) = out["runs"]
+    basin = run["basin"]
+    assert [os.path.basename(c[0]) for c in calls] == ["default-90rpm-circular.ckpt",
+                                                       "default-90rpm-circular-basin.ckpt"]
+    # from the first optimization's best design
+    np.testing.assert_array_equal(calls[1][1], calls[0][2])
+    assert os.path.exists(os.path.join(ck, "default-90rpm-circular-basin.ckpt"))
+    assert basin["kept"] in ("first", "basin")
+    assert math.isfinite(basin["from_W"]) and math.isfinite(basin["basin_W"])
+    kept_w = basin["basin_W"] if basin["kept"] == "basin" else basin["from_W"]
+    assert run["mean_crank_power_W"] == kept_w
+    assert "1 of 3 starts" in basin["from_certificate"]
+    # resumed with the stage on record: reused as saved, nothing optimized
+    calls.clear()
+    again = study.model_sensitivity(rider, alternatives=["default"], resume=True, **kw)
+    assert calls == [] and again["runs"][0] == run
+    # a saved run without the stage (an earlier version's record) gets it on resume
+    path = os.path.join(ck, "default-90rpm-circular.json")
+    saved = json.load(open(path))
+    saved.pop("basin")
+    saved["certificate"] = Certificate(1e-4, (), 0.0, 2, True, 1e-5, 1, 3).as_dict()
+    json.dump(saved, open(path, "w"))
+    study.model_sensitivity(rider, alternatives=["default"], resume=True, **kw)
+    assert [os.path.basename(c[0]) for c in calls] == ["default-90rpm-circular.ckpt",
+                                                       "default-90rpm-circular-basin.ckpt"]
+    np.testing.assert_array_equal(calls[1][1], calls[0][2])
+
+
+def test_other_optimum_is_the_power_most_starts_agree_on_below_the_best():
+    from types import SimpleNamespace as NS
+
+    def res(*p):
+        return NS(starts=[NS(mean_crank_power=v) for v in p])
+
+    # the Rajagopal-wrapped ellipse at 90 rpm: one start at 1035.72 W, the others 1029.29 W
+    assert M._other_optimum(res(1035.72, 1029.294, 1029.293, 1029.29, 606.8)) == 1029.294
+    assert M._other_optimum(res(1035.72, 1029.29, 1000.0, math.nan)) is None
+    assert M._other_optimum(res(1035.72, 1035.5, 1035.4)) is None  # all within the best's band
+    assert M._other_optimum(res()) is None
+    assert M._wants_basin({"converged": True, "starts_agreeing": 1})
+    assert not M._wants_basin({"converged": True, "starts_agreeing": 3})
+    assert not M._wants_basin({"converged": False, "starts_agreeing": 1})

@@ -509,6 +509,18 @@ def _reproduce_lines(ms, anneals, paths, out) -> list:
              "those runs found, so that a run ends at least as high.", ""])
 
 
+def _basin_note(run) -> str:
+    """The certificate table's note on a run's basin stage (model_study, "basin"): where it
+    was kept, from which first result, and the lower optimum the first starts agreed on."""
+    b = run.get("basin")
+    if not b or b.get("kept") != "basin":
+        return ""
+    first = b["from_certificate"].rsplit("; ", 1)[-1]
+    other = b.get("other_optimum_W")
+    return (f"; basin stage, from the first optimization's best {b['from_W']:.2f} W ({first})"
+            + ("" if other is None else f", whose other starts agree on {other:.2f} W"))
+
+
 def write_model_sensitivity(ms: dict, out: str, *, rider=None, anneals=(), paths=(),
                             edges=None, command_out: str | None = None) -> None:
     """``out/model_sensitivity.json`` (the study without the optimizers' histories),
@@ -591,7 +603,11 @@ def write_model_sensitivity(ms: dict, out: str, *, rider=None, anneals=(), paths
              "default rider (`chainopt.study.model_sensitivity`; settings "
              f"`{json.dumps(ms['settings'])}`).  A run is certified when its line search or "
              f"projected gradient says converged and at least 3 starts end within "
-             f"{100 * AGREE_TOL:g} % of its best.", ""]
+             f"{100 * AGREE_TOL:g} % of its best.  A run whose best start converged but "
+             "that fewer starts reached is optimized once more from that best design, its "
+             "further starts perturbed around it (the basin stage, `basin` in the run's "
+             "record); where it is kept, the run's certificate is that stage's, and the table "
+             "of certificates names the lower optimum the first starts agreed on.", ""]
     lines += _reproduce_lines(ms, anneals, paths, command_out or out)
     for cad in cads:
         lines += [f"## {cad:g} rpm", ""] + conclusion(ms, cad) + [""]
@@ -633,7 +649,8 @@ def write_model_sensitivity(ms: dict, out: str, *, rider=None, anneals=(), paths
               "| alternative | rpm | ring | W | certificate |", "| --- | --- | --- | --- | --- |"]
     for r in ms["runs"]:
         lines.append(f"| {r['alternative']} | {float(r['cadence_rpm']):g} | {r['ring']} | "
-                     f"{r['mean_crank_power_W']:.2f} | {r['certificate_text']} |")
+                     f"{r['mean_crank_power_W']:.2f} | {r['certificate_text']}"
+                     f"{_basin_note(r)} |")
     if curves:
         lines += ["", "## Pedal angle", "",
                   "`pedal_angles.png`: the right foot's angle in the world over the cycle for the "
