@@ -394,9 +394,12 @@ def test_the_retry_keeps_the_higher_power_unless_a_certified_one_agrees():
 
     from chainopt.optimize import AGREE_TOL
 
+    from chainopt.optimize import Certificate
+
     def res(p, certified):
-        return NS(mean_crank_power=p, certificate=NS(converged=certified,
-                                                     starts_agreeing=3 if certified else 1))
+        cert = Certificate(converged=certified, starts_agreeing=3 if certified else 1,
+                           starts=3)
+        return NS(mean_crank_power=p, certificate=cert, starts=[NS(message="LD_SLSQP: x")])
 
     warm = res(1035.72, False)
     assert not M._keep_second(warm, res(1029.29, True))  # 0.62 % lower: the warm one stays
@@ -542,6 +545,27 @@ def test_other_optimum_is_the_power_most_starts_agree_on_below_the_best():
     assert M._other_optimum(res(1035.72, 1029.29, 1000.0, math.nan)) is None
     assert M._other_optimum(res(1035.72, 1035.5, 1035.4)) is None  # all within the best's band
     assert M._other_optimum(res()) is None
-    assert M._wants_basin({"converged": True, "starts_agreeing": 1})
-    assert not M._wants_basin({"converged": True, "starts_agreeing": 3})
-    assert not M._wants_basin({"converged": False, "starts_agreeing": 1})
+    from chainopt.optimize import EDGE_STALL
+
+    edge = f"LD_SLSQP: {EDGE_STALL}: every step along the projected gradient failed"
+    assert M._wants_basin({"converged": True, "starts_agreeing": 1}, "LD_SLSQP: converged")
+    assert M._wants_basin({"converged": False, "starts_agreeing": 1}, edge)
+    assert not M._wants_basin({"converged": True, "starts_agreeing": 3}, "")
+    assert not M._wants_basin({"converged": False, "starts_agreeing": 1},
+                              "LD_SLSQP: the gradient at the best point failed")
+
+
+def test_a_run_is_certified_where_its_best_converged_or_stopped_at_the_edge():
+    """run_certified: 3 starts within AGREE_TOL, and the best start converged or stopped at
+    the edge of the designs that simulate (saddle +2 cm's circle at 90 rpm: 3 of 10 starts
+    agree at the edge, where the leg cannot follow the pedal on)."""
+    from chainopt.optimize import EDGE_STALL
+
+    edge = f"LD_SLSQP: {EDGE_STALL}: every step along the projected gradient failed"
+    three = {"converged": False, "starts_agreeing": 3, "starts": 10}
+    assert M.stop_kind(three, edge) == "edge" and M.run_certified(three, edge)
+    assert M.stop_kind(dict(three, converged=True), "") == "converged"
+    assert M.run_certified(dict(three, converged=True), "")
+    assert M.stop_kind(three, "LD_SLSQP: the gradient at the best point failed") is None
+    assert not M.run_certified(three, "LD_SLSQP: the gradient at the best point failed")
+    assert not M.run_certified(dict(three, starts_agreeing=2), edge)

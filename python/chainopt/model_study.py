@@ -244,13 +244,35 @@ def _alternatives_info(names) -> dict:
             for n in names}
 
 
-def _certified_result(r) -> bool:
-    """An optimization's certificate holds: converged, and at least CONVERGE["agree"] starts
-    within AGREE_TOL of the best."""
+def stop_kind(cert: dict, best_message: str) -> str | None:
+    """How a run's best start stopped: ``"converged"`` (its certificate says so), ``"edge"``
+    (at the edge of the designs that simulate, :data:`chainopt.optimize.EDGE_STALL`: every
+    step along its projected gradient failed after its restarts stopped gaining, so the
+    gradient cannot vanish and the edge holds the point), else None."""
+    from .optimize import EDGE_STALL
+
+    if cert.get("converged"):
+        return "converged"
+    return "edge" if EDGE_STALL in (best_message or "") else None
+
+
+def run_certified(cert: dict, best_message: str) -> bool:
+    """A run's certificate holds: its best start converged or stopped at the edge
+    (:func:`stop_kind`), and at least CONVERGE["agree"] starts ended within AGREE_TOL of the
+    best."""
     from .optimize import CONVERGE
 
-    c = r.certificate
-    return bool(c.converged) and (c.starts_agreeing or 0) >= CONVERGE["agree"]
+    return stop_kind(cert, best_message) is not None and \
+        (cert.get("starts_agreeing") or 0) >= CONVERGE["agree"]
+
+
+def _best_message(starts) -> str:
+    return starts[0].message if starts else ""
+
+
+def _certified_result(r) -> bool:
+    """:func:`run_certified` of an optimization's result."""
+    return run_certified(r.certificate.as_dict(), _best_message(r.starts))
 
 
 def _keep_second(r, r2) -> bool:
@@ -266,12 +288,14 @@ def _keep_second(r, r2) -> bool:
     return _certified_result(r2) and p2 >= p - AGREE_TOL * abs(p)
 
 
-def _wants_basin(cert: dict) -> bool:
-    """A run's best start converged, but fewer than CONVERGE["agree"] starts reached it: the
-    run's basin stage is due (a saved run without one gets it on resume)."""
+def _wants_basin(cert: dict, best_message: str) -> bool:
+    """A run's best start converged or stopped at the edge (:func:`stop_kind`), but fewer than
+    CONVERGE["agree"] starts reached it: the run's basin stage is due (a saved run without one
+    gets it on resume)."""
     from .optimize import CONVERGE
 
-    return bool(cert["converged"]) and (cert.get("starts_agreeing") or 0) < CONVERGE["agree"]
+    return stop_kind(cert, best_message) is not None and \
+        (cert.get("starts_agreeing") or 0) < CONVERGE["agree"]
 
 
 def _other_optimum(r):
@@ -325,7 +349,9 @@ def _sensitivity_task(task: dict) -> dict:
         with open(base + ".json", encoding="utf-8") as fh:
             saved = json.load(fh)
         if saved.get("settings") == json.loads(json.dumps(settings)) and (
-                saved.get("basin") is not None or not _wants_basin(saved["certificate"])):
+                saved.get("basin") is not None or not _wants_basin(
+                    saved["certificate"], saved["starts"][0]["message"] if saved["starts"]
+                    else "")):
             return saved
     def run(start, tag):
         return optimize(rider, cad, ring=ring, method="converge", seed=task["seed"],
@@ -352,10 +378,11 @@ def _sensitivity_task(task: dict) -> dict:
             r = r2
         retry["kept"] = "effort start" if r is r2 else "warm start"
     basin = None
-    if _wants_basin(r.certificate.as_dict()):
+    if _wants_basin(r.certificate.as_dict(), _best_message(r.starts)):
         # a converged best that no other start reached is a separate local optimum of its own
         # basin (the Rajagopal-wrapped ellipse at 90 rpm: 1035.72 W from one start, the 10
-        # others agreeing on 1029.29 W): the same optimization from the best design, its
+        # others agreeing on 1029.29 W), and one at the edge may be a point of the edge the
+        # other starts reached elsewhere: the same optimization from the best design, its
         # further starts perturbed around it, asks whether starts near it come back to it;
         # the higher power is kept, as for the retry
         r3 = run(r.x, "-basin")

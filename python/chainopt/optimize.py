@@ -530,6 +530,12 @@ def _rescaled(obj, x, v, g):
     return xr, g
 
 
+#: how a start of method "converge" that stopped at the edge of the designs that simulate says
+#: so (its restarts stopped gaining, and every step of the line search along its projected
+#: gradient failed): the gradient cannot vanish there, the edge holds the point
+EDGE_STALL = "stalled at the edge of the designs that simulate"
+
+
 def _converge_local(obj, xs, budget, cv, hist):
     """The gradient stage of one start of method "converge", from xs with at most ``budget``
     evaluations: ``cv['local']`` restarted from its best point until the stopping test holds
@@ -562,8 +568,8 @@ def _converge_local(obj, xs, budget, cv, hist):
                     # line search along it, or go on from its best point
                     lg, xl = _line_probe(obj, x, v, g)
                     if xl is None:
-                        return x, v, cert, ("stalled at the edge of the designs that simulate: "
-                                            "every step along the projected gradient failed")
+                        return x, v, cert, (f"{EDGE_STALL}: every step along the projected "
+                                            "gradient failed")
                     if lg < cv["gain_tol"]:
                         cert = dataclasses.replace(
                             _certify(obj, x, v, g, gain=gain, rounds=rounds, converged=True),
