@@ -36,9 +36,24 @@ def _uncertified(ms, cad, ring) -> set:
     return {n for n, c in cert.items() if len(c) != 2 or not all(c)}
 
 
+def _best_message(run) -> str:
+    return run["starts"][0]["message"] if run.get("starts") else ""
+
+
 def _certified(run) -> bool:
-    c = Certificate.from_dict(run["certificate"])
-    return bool(c.converged) and (c.starts_agreeing or 0) >= 3
+    """model_study.run_certified of a saved run."""
+    from .model_study import run_certified
+
+    return run_certified(run["certificate"], _best_message(run))
+
+
+def _cert_label(run) -> str:
+    """"yes" (converged), "edge" (at the edge of the designs that simulate) or "no"."""
+    from .model_study import stop_kind
+
+    if not _certified(run):
+        return "no"
+    return "edge" if stop_kind(run["certificate"], _best_message(run)) == "edge" else "yes"
 
 
 def _fmt(v, spec):
@@ -513,8 +528,11 @@ def _basin_note(run) -> str:
     """The certificate table's note on a run's basin stage (model_study, "basin"): where it
     was kept, from which first result, and the lower optimum the first starts agreed on."""
     b = run.get("basin")
-    if not b or b.get("kept") != "basin":
+    if not b:
         return ""
+    if b.get("kept") != "basin":
+        return (f"; basin stage from it: {b['basin_W']:.2f} W, "
+                f"{b['basin_certificate'].rsplit('; ', 1)[-1]}")
     first = b["from_certificate"].rsplit("; ", 1)[-1]
     other = b.get("other_optimum_W")
     return (f"; basin stage, from the first optimization's best {b['from_W']:.2f} W ({first})"
@@ -603,7 +621,11 @@ def write_model_sensitivity(ms: dict, out: str, *, rider=None, anneals=(), paths
              "default rider (`chainopt.study.model_sensitivity`; settings "
              f"`{json.dumps(ms['settings'])}`).  A run is certified when its line search or "
              f"projected gradient says converged and at least 3 starts end within "
-             f"{100 * AGREE_TOL:g} % of its best.  A run whose best start converged but "
+             f"{100 * AGREE_TOL:g} % of its best, or when its best start stopped at the "
+             "edge of the designs that simulate (its restarts stopped gaining and every step "
+             "along its projected gradient failed, so that the gradient cannot vanish: the edge "
+             "holds the point) and at least 3 starts end within that of it there (`edge` in "
+             "the tables).  A run whose best start converged or stopped at the edge but "
              "that fewer starts reached is optimized once more from that best design, its "
              "further starts perturbed around it (the basin stage, `basin` in the run's "
              "record); where it is kept, the run's certificate is that stage's, and the table "
@@ -627,7 +649,7 @@ def write_model_sensitivity(ms: dict, out: str, *, rider=None, anneals=(), paths
                     cert.append("-")
                     continue
                 c = Certificate.from_dict(r["certificate"])
-                cert.append(("yes" if _certified(r) else "no") +
+                cert.append(_cert_label(r) +
                             f" {c.starts_agreeing}/{c.starts}")
             lines.append(
                 f"| {n} | {alts[n]['factor']}: {alts[n]['label']} "
@@ -650,7 +672,9 @@ def write_model_sensitivity(ms: dict, out: str, *, rider=None, anneals=(), paths
     for r in ms["runs"]:
         lines.append(f"| {r['alternative']} | {float(r['cadence_rpm']):g} | {r['ring']} | "
                      f"{r['mean_crank_power_W']:.2f} | {r['certificate_text']}"
-                     f"{_basin_note(r)} |")
+                     + ("; certified at the edge: the best start stopped where every step "
+                        "along its projected gradient failed" if _cert_label(r) == "edge"
+                        else "") + f"{_basin_note(r)} |")
     if curves:
         lines += ["", "## Pedal angle", "",
                   "`pedal_angles.png`: the right foot's angle in the world over the cycle for the "

@@ -37,7 +37,8 @@ __all__ = ["Alternative", "ALTERNATIVES", "DEFAULT_ORDER", "MODEL_CV_OPTIONS", "
            "load_model_sensitivity", "saved_paper_anneal", "load_paper_anneals",
            "paper_anneal", "alternative_rider", "GOFFE_SA", "ring_path", "saved_ring_path",
            "load_ring_paths", "PATH_POINTS", "edge_diagnosis", "EDGE_START_OFFSETS_DEG",
-           "EDGE_LONG_REVOLUTIONS", "known_points", "KNOWN_POINTS_FILE"]
+           "EDGE_LONG_REVOLUTIONS", "known_points", "KNOWN_POINTS_FILE", "run_certified",
+           "stop_kind"]
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,75 @@
+"""Where the gradient stage of method "converge" goes from a run's best design, and what lies
+between: one start's gradient stage (``chainopt.optimize._converge_local``, the study's
+settings) from the best design of a saved model-sensitivity run, then the mean crank power along
+the straight line from that design to where the stage ended, on the periodic check's path (both
+legs, 10 revolutions) and on the gradient stage's (one leg, 4 revolutions), both at rtol 1e-7,
+with the initial foot angle offset the start retries used (docs/model.md).
+
+    python tools/edge_step_scan.py tendon1-60rpm-ellipse [--checkpoints DIR]
+
+Prints the stage's end and message, the length of the step in the unit box (and its largest
+component), and the scan.  The figures of README.md's "Seven runs are not certified" come from
+it (the 1 % and rigid tendons' 60-rpm ellipses).
+"""
+import argparse
+import json
+import math
+import os
+import sys
+
+import numpy as np
+
+import chainopt
+import chainopt.optimize  # noqa: F401  (the module, not the function chainopt.optimize)
+from chainopt import model_study as M
+from chainopt.design import DesignSpace
+from chainopt.objective import Objective
+
+O = sys.modules["chainopt.optimize"]
+SCAN = (0.0, 0.01, 0.03, 0.1, 0.2, 0.4, 0.6, 0.8, 0.9, 1.0)
+
+
+def power(rider, space, x, cad, **kw):
+    exc, ring = space.decode(x)
+    try:
+        r = chainopt.simulate(rider, ring, exc, cadence_rpm=cad, record=False, mode="chainline",
+                              rtol=1e-7, atol=1e-7, **kw)
+    except chainopt.ChainoptError as e:
+        return f"fails ({str(e)[:70]})"
+    return f"{r.mean_crank_power:.2f} W (start offset {r.stats['start_offset_deg'][0]:+.0f} deg)"
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("run", help="<alternative>-<rpm>rpm-<ring>, a saved run of the study")
+    ap.add_argument("--checkpoints", default=os.path.join("docs", "model_sensitivity",
+                                                          "checkpoints"))
+    a = ap.parse_args()
+    with open(os.path.join(a.checkpoints, a.run + ".json"), encoding="utf-8") as fh:
+        run = json.load(fh)
+    rider = M.alternative_rider(run["alternative"])
+    cad, space = float(run["cadence_rpm"]), DesignSpace(run["ring"])
+    x0 = np.asarray(run["result"]["x"], float)
+    cv = dict(O.CONVERGE, **run["settings"]["cv_options"])
+    obj = Objective(rider, cad, space, threads=1, mode="chainline", cycles="steady")
+    obj.rtol = obj.atol = cv["rtol"]
+    obj.best, obj.reject_infeasible = (-math.inf, None), False
+    O._use_gradient_path(obj)
+    out = O._converge_local(obj, x0, 300, cv, [])
+    obj.set_path("steady")
+    if out is None:
+        print("the best design fails on the gradient stage's path")
+        return
+    x1, v1, _, msg = out
+    dz = (x1 - x0) / (space.upper - space.lower)
+    print(f"{a.run}: best design {run['mean_crank_power_W']:.2f} W; the gradient stage ends at "
+          f"{v1:.2f} W on its path ({msg}); step {np.linalg.norm(dz):.3f} in the unit box, "
+          f"largest component {np.max(np.abs(dz)):.3f}")
+    for t in SCAN:
+        x = x0 + t * (x1 - x0)
+        print(f"  t = {t:4.2f}: periodic check {power(rider, space, x, cad, cycles=10, legs='both')}"
+              f"; gradient path {power(rider, space, x, cad, cycles=O.gradient_cycles(cad), legs='auto')}")
+
+
+if __name__ == "__main__":
+    main()
