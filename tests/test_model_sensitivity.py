@@ -569,3 +569,34 @@ def test_a_run_is_certified_where_its_best_converged_or_stopped_at_the_edge():
     assert M.stop_kind(three, "LD_SLSQP: the gradient at the best point failed") is None
     assert not M.run_certified(three, "LD_SLSQP: the gradient at the best point failed")
     assert not M.run_certified(dict(three, starts_agreeing=2), edge)
+
+
+def test_the_report_labels_edge_certificates_and_basin_stages():
+    """The report's certified column says "edge" for a run certified at the edge, and the
+    table of certificates names a basin stage: the first result and the lower optimum where
+    the stage was kept, the stage's agreement where it was not."""
+    from chainopt import _report_model as R
+    from chainopt.optimize import EDGE_STALL, Certificate
+
+    def run(converged, agree, message, basin=None):
+        cert = Certificate(converged=converged, starts_agreeing=agree, starts=12)
+        return {"certificate": cert.as_dict(), "starts": [{"message": message}],
+                "basin": basin}
+
+    edge = f"LD_SLSQP: {EDGE_STALL}: every step along the projected gradient failed"
+    assert R._cert_label(run(False, 3, edge)) == "edge"
+    assert R._cert_label(run(True, 3, "LD_SLSQP: converged")) == "yes"
+    assert R._cert_label(run(False, 3, "LD_SLSQP: the gradient at the best point failed")) == "no"
+    assert R._cert_label(run(True, 2, "LD_SLSQP: converged")) == "no"
+    kept = {"from_W": 1035.72, "basin_W": 1035.7206, "kept": "basin",
+            "from_certificate": "converged: ...; 1 of 12 starts within 0.1 % of the best",
+            "basin_certificate": "converged: ...; 3 of 3 starts within 0.1 % of the best",
+            "other_optimum_W": 1029.29}
+    note = R._basin_note(run(True, 3, "", kept))
+    assert note == ("; basin stage, from the first optimization's best 1035.72 W (1 of 12 "
+                    "starts within 0.1 % of the best), whose other starts agree on 1029.29 W")
+    first = dict(kept, kept="first", basin_W=987.01,
+                 basin_certificate="NOT converged: ...; 1 of 12 starts within 0.1 % of the best")
+    assert R._basin_note(run(False, 1, edge, first)) == (
+        "; basin stage from it: 987.01 W, 1 of 12 starts within 0.1 % of the best")
+    assert R._basin_note(run(True, 3, "")) == ""

@@ -443,9 +443,11 @@ def model_sensitivity(rider: Rider | None = None, alternatives=None, cadences=(9
     11 starts for 3 to agree (the others ending at 909 W, or where the leg cannot follow); from
     the default's optimum most alternatives agreed within 3-5 starts.  A warm-started run that
     is not certified is run again from the effort start (``"retry"`` in its record).  A run
-    whose best start converged but that too few starts reached is run once more from that
-    best design, its further starts perturbed around it (``"basin"`` in its record): whether
-    the best is an optimum starts near it come back to (the higher power kept).  The
+    is certified when its best start converged or stopped at the edge of the designs that
+    simulate, and enough starts agree with it (:func:`run_certified`).  A run whose best start
+    converged or stopped at the edge but that too few starts reached is run once more from
+    that best design, its further starts perturbed around it (``"basin"`` in its record):
+    whether the best is an optimum starts near it come back to (the higher power kept).  The
     cadences run one after the other, the middle one first (:func:`continuation_order`); at
     each other cadence every rider, the default one too, also starts from its own optimum at
     the neighbouring cadence (a second anchor of method ``"converge"``; the default rider's
