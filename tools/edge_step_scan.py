@@ -67,8 +67,9 @@ def main():
           f"largest component {np.max(np.abs(dz)):.3f}")
     for t in SCAN:
         x = x0 + t * (x1 - x0)
-        print(f"  t = {t:4.2f}: periodic check {power(rider, space, x, cad, cycles=10, legs='both')}"
-              f"; gradient path {power(rider, space, x, cad, cycles=O.gradient_cycles(cad), legs='auto')}")
+        both = power(rider, space, x, cad, cycles=10, legs="both")
+        one = power(rider, space, x, cad, cycles=O.gradient_cycles(cad), legs="auto")
+        print(f"  t = {t:4.2f}: periodic check {both}; gradient path {one}")
 
 
 if __name__ == "__main__":

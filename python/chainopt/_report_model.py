@@ -36,24 +36,20 @@ def _uncertified(ms, cad, ring) -> set:
     return {n for n, c in cert.items() if len(c) != 2 or not all(c)}
 
 
-def _best_message(run) -> str:
-    return run["starts"][0]["message"] if run.get("starts") else ""
-
-
 def _certified(run) -> bool:
     """model_study.run_certified of a saved run."""
-    from .model_study import run_certified
+    from .model_study import run_certified, saved_best_message
 
-    return run_certified(run["certificate"], _best_message(run))
+    return run_certified(run["certificate"], saved_best_message(run))
 
 
 def _cert_label(run) -> str:
     """"yes" (converged), "edge" (at the edge of the designs that simulate) or "no"."""
-    from .model_study import stop_kind
+    from .model_study import saved_best_message, stop_kind
 
     if not _certified(run):
         return "no"
-    return "edge" if stop_kind(run["certificate"], _best_message(run)) == "edge" else "yes"
+    return "edge" if stop_kind(run["certificate"], saved_best_message(run)) == "edge" else "yes"
 
 
 def _fmt(v, spec):
@@ -624,9 +620,9 @@ def write_model_sensitivity(ms: dict, out: str, *, rider=None, anneals=(), paths
              f"{100 * AGREE_TOL:g} % of its best, or when its best start stopped at the "
              "edge of the designs that simulate (its restarts stopped gaining and every step "
              "along its projected gradient failed, so that the gradient cannot vanish: the edge "
-             "holds the point) and at least 3 starts end within that of it there (`edge` in "
-             "the tables).  A run whose best start converged or stopped at the edge but "
-             "that fewer starts reached is optimized once more from that best design, its "
+             "holds the point) and at least 3 starts end within "
+             f"{100 * AGREE_TOL:g} % of it (`edge` in the tables).  A run whose best start "
+             "converged or stopped at the edge but that fewer starts reached is optimized once more from that best design, its "
              "further starts perturbed around it (the basin stage, `basin` in the run's "
              "record); where it is kept, the run's certificate is that stage's, and the table "
              "of certificates names the lower optimum the first starts agreed on.", ""]

@@ -38,7 +38,7 @@ __all__ = ["Alternative", "ALTERNATIVES", "DEFAULT_ORDER", "MODEL_CV_OPTIONS", "
            "paper_anneal", "alternative_rider", "GOFFE_SA", "ring_path", "saved_ring_path",
            "load_ring_paths", "PATH_POINTS", "edge_diagnosis", "EDGE_START_OFFSETS_DEG",
            "EDGE_LONG_REVOLUTIONS", "known_points", "KNOWN_POINTS_FILE", "run_certified",
-           "stop_kind"]
+           "stop_kind", "saved_best_message"]
 
 
 @dataclass(frozen=True)
@@ -271,6 +271,12 @@ def _best_message(starts) -> str:
     return starts[0].message if starts else ""
 
 
+def saved_best_message(run: dict) -> str:
+    """The message of a saved run's best start (its starts are saved best first), for
+    :func:`stop_kind` and :func:`run_certified`."""
+    return run["starts"][0]["message"] if run.get("starts") else ""
+
+
 def _certified_result(r) -> bool:
     """:func:`run_certified` of an optimization's result."""
     return run_certified(r.certificate.as_dict(), _best_message(r.starts))
@@ -350,9 +356,8 @@ def _sensitivity_task(task: dict) -> dict:
         with open(base + ".json", encoding="utf-8") as fh:
             saved = json.load(fh)
         if saved.get("settings") == json.loads(json.dumps(settings)) and (
-                saved.get("basin") is not None or not _wants_basin(
-                    saved["certificate"], saved["starts"][0]["message"] if saved["starts"]
-                    else "")):
+                saved.get("basin") is not None or
+                not _wants_basin(saved["certificate"], saved_best_message(saved))):
             return saved
     def run(start, tag):
         return optimize(rider, cad, ring=ring, method="converge", seed=task["seed"],
