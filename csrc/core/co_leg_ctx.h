@@ -1,7 +1,8 @@
 /*
- * co_leg_ctx.h - the context of one leg's integration, shared by the driver (co_simulate.c), the
- * arrow linear solver (co_arrow.c), the forward sensitivities (co_sens.c), the adjoint gradient
- * (co_adjoint.c) and the gradient driver (co_simulate_sens.c); private to the core.  The arrow
+ * co_leg_ctx.h - the context of one leg's integration, shared by its CVODES set-up
+ * (co_leg_cvode.c), the driver (co_simulate.c), the arrow linear solver (co_arrow.c), the
+ * forward sensitivities (co_sens.c), the adjoint gradient (co_adjoint.c) and the gradient
+ * driver (co_simulate_sens.c); private to the core.  The arrow
  * matrix and the sensitivities' per-leg Jacobian entries (struct leg_sens) are here because the
  * adjoint's backward problem reads and fills them too; the header includes none of these files.
  */
@@ -53,11 +54,39 @@ typedef struct leg_ctx {
   int spinup;            /* 1: steady cycles with a spin-up revolution (ewt_fn) */
 } leg_ctx;
 
-/* the leg's crank and excitation inputs at time t (co_simulate.c) */
+/* ---- one leg's CVODES integrator (co_leg_cvode.c) ------------------------------------------ */
+/* the leg's crank and excitation inputs at time t */
 void co_leg_input(const leg_ctx *c, double t, co_legin *in);
 
-/* ---- the leg driver and one-leg symmetry (co_simulate.c) ----------------------------------- */
 typedef struct sens_setup sens_setup;
+/* One leg's integrator: CVODE(S) memory, vectors, linear solver and the leg context. */
+typedef struct leg_run {
+  SUNContext ctx;
+  void *mem;
+  N_Vector y, atol;
+  SUNMatrix A;
+  SUNLinearSolver LS;
+  double *work;
+  leg_ctx *c;
+  N_Vector *yS, *ySo; /* forward sensitivities and their output copy (ss given, not adjoint) */
+  double lmt0[CO_MAX_ACT]; /* musculotendon lengths at t = 0 (the adjoint's dy(0)/dp) */
+  co_legconst k;           /* the model's kernel constants (leg_ctx.k) */
+  leg_input_cache ic;      /* the inputs at the last t (leg_ctx.ic) */
+} leg_run;
+
+/* Set-up of one leg: context, initial state (the foot angle pedal_angle0 + start_offset),
+ * tolerances, CVODE(S) and its linear solver, and the forward sensitivities or the adjoint's
+ * checkpointing (ss->adjoint) when `ss` is given; what was allocated is in *r, which
+ * co_leg_free frees (also after a failed set-up). */
+int co_leg_setup(leg_run *r, const co_model *m, const co_crank *crank, const co_simopts *opt,
+                 int leg, double left_phase, double start_offset, const sens_setup *ss,
+                 char *err, size_t errsz);
+/* CVODE(S)' counters and the heap of one leg, into res (and sres with forward sensitivities) */
+void co_leg_statistics(const leg_run *r, const co_model *m, const co_simopts *opt, int leg,
+                       co_simresult *res, const sens_setup *ss, co_sensresult *sres);
+void co_leg_free(leg_run *r, const sens_setup *ss);
+
+/* ---- the leg driver and one-leg symmetry (co_simulate.c) ----------------------------------- */
 /* One leg over its cycles, its recorded rows (if rec) from rec on (the leg's own block of the
  * record); `ss` (NULL for a plain simulation) adds the mean-power gradient by
  * forward sensitivities or, with ss->adjoint, by the adjoint method (co_adjoint.c), with its
