@@ -2,14 +2,16 @@
 between: one start's gradient stage (``chainopt.optimize._converge_local``, the study's
 settings) from the best design of a saved model-sensitivity run, then the mean crank power along
 the straight line from that design to where the stage ended, on the periodic check's path (both
-legs, 10 revolutions) and on the gradient stage's (one leg, 4 revolutions), both at rtol 1e-7,
-with the initial foot angle offset the start retries used (docs/model.md).
+legs, 10 revolutions) and on the gradient stage's (one leg, 4 revolutions, or
+``--gradient-cycles``), both at rtol 1e-7, with the initial foot angle offset the start retries
+used (docs/model.md) and the foot angle's change over the last revolution (right / left leg).
 
     python tools/edge_step_scan.py tendon1-60rpm-ellipse [--checkpoints DIR]
+    python tools/edge_step_scan.py passive-davy-90rpm-ellipse --gradient-cycles 8
 
 Prints the stage's end and message, the length of the step in the unit box (and its largest
-component), and the scan.  The figures of README.md's "Seven runs are not certified" come from
-it (the 1 % and rigid tendons' 60-rpm ellipses).
+component), and the scan.  The figures of README.md's "Six runs are not certified" come from
+it (the 1 % and rigid tendons' 60-rpm ellipses, Davy & Audu's 90-rpm ellipse).
 """
 import argparse
 import json
@@ -36,7 +38,9 @@ def power(rider, space, x, cad, **kw):
                               rtol=1e-7, atol=1e-7, **kw)
     except chainopt.ChainoptError as e:
         return f"fails ({str(e)[:70]})"
-    return f"{r.mean_crank_power:.2f} W (start offset {r.stats['start_offset_deg'][0]:+.0f} deg)"
+    d = r.stats["drift_deg"]
+    return (f"{r.mean_crank_power:.2f} W (start offset {r.stats['start_offset_deg'][0]:+.0f} deg, "
+            f"foot angle's change over the last revolution {d[0]:+.2g} / {d[1]:+.2g} deg)")
 
 
 def main():
@@ -44,6 +48,9 @@ def main():
     ap.add_argument("run", help="<alternative>-<rpm>rpm-<ring>, a saved run of the study")
     ap.add_argument("--checkpoints", default=os.path.join("docs", "model_sensitivity",
                                                           "checkpoints"))
+    ap.add_argument("--gradient-cycles", type=int, default=None,
+                    help="revolutions of the gradient stage's path (default: the optimizer's, "
+                         "chainopt.optimize.gradient_cycles)")
     a = ap.parse_args()
     with open(os.path.join(a.checkpoints, a.run + ".json"), encoding="utf-8") as fh:
         run = json.load(fh)
@@ -54,11 +61,14 @@ def main():
     obj = Objective(rider, cad, space, threads=1, mode="chainline", cycles="steady")
     obj.rtol = obj.atol = cv["rtol"]
     obj.best, obj.reject_infeasible = (-math.inf, None), False
-    O._use_gradient_path(obj)
+    ncyc = a.gradient_cycles or O.gradient_cycles(cad)
+    obj.set_path(ncyc, one_leg=True)
     out = O._converge_local(obj, x0, 300, cv, [])
     obj.set_path("steady")
     if out is None:
-        print("the best design fails on the gradient stage's path")
+        one = power(rider, space, x0, cad, cycles=ncyc, legs="auto")
+        print(f"{a.run}: the gradient stage fails at its start, the best design "
+              f"({run['mean_crank_power_W']:.2f} W); simulated on that path: {one}")
         return
     x1, v1, _, msg = out
     dz = (x1 - x0) / (space.upper - space.lower)
@@ -68,7 +78,7 @@ def main():
     for t in SCAN:
         x = x0 + t * (x1 - x0)
         both = power(rider, space, x, cad, cycles=10, legs="both")
-        one = power(rider, space, x, cad, cycles=O.gradient_cycles(cad), legs="auto")
+        one = power(rider, space, x, cad, cycles=ncyc, legs="auto")
         print(f"  t = {t:4.2f}: periodic check {both}; gradient path {one}")
 
 
