@@ -549,7 +549,10 @@ def test_other_optimum_is_the_power_most_starts_agree_on_below_the_best():
 
     edge = f"LD_SLSQP: {EDGE_STALL}: every step along the projected gradient failed"
     assert M._wants_basin({"converged": True, "starts_agreeing": 1}, "LD_SLSQP: converged")
-    assert M._wants_basin({"converged": False, "starts_agreeing": 1}, edge)
+    assert M._wants_basin({"converged": False, "starts_agreeing": 1, "rounds": 5,
+                           "projected_gradient": 2.41}, edge)
+    assert not M._wants_basin({"converged": False, "starts_agreeing": 1, "rounds": 0,
+                               "projected_gradient": None}, edge)
     assert not M._wants_basin({"converged": True, "starts_agreeing": 3}, "")
     assert not M._wants_basin({"converged": False, "starts_agreeing": 1},
                               "LD_SLSQP: the gradient at the best point failed")
@@ -562,8 +565,14 @@ def test_a_run_is_certified_where_its_best_converged_or_stopped_at_the_edge():
     from chainopt.optimize import EDGE_STALL
 
     edge = f"LD_SLSQP: {EDGE_STALL}: every step along the projected gradient failed"
-    three = {"converged": False, "starts_agreeing": 3, "starts": 10}
+    three = {"converged": False, "starts_agreeing": 3, "starts": 10, "rounds": 4,
+             "projected_gradient": 1.86}
     assert M.stop_kind(three, edge) == "edge" and M.run_certified(three, edge)
+    # a start point kept for a stage that stopped at the edge where the periodic check then
+    # failed (the rigid tendon's 60-rpm ellipse): its empty certificate is no edge's
+    kept = dict(three, rounds=0, projected_gradient=math.nan)
+    assert M.stop_kind(kept, edge + "; the periodic check failed (...); its start point kept: "
+                       "818.28 W") is None
     assert M.stop_kind(dict(three, converged=True), "") == "converged"
     assert M.run_certified(dict(three, converged=True), "")
     assert M.stop_kind(three, "LD_SLSQP: the gradient at the best point failed") is None
@@ -578,13 +587,15 @@ def test_the_report_labels_edge_certificates_and_basin_stages():
     from chainopt import _report_model as R
     from chainopt.optimize import EDGE_STALL, Certificate
 
-    def run(converged, agree, message, basin=None):
-        cert = Certificate(converged=converged, starts_agreeing=agree, starts=12)
+    def run(converged, agree, message, basin=None, rounds=0):
+        cert = Certificate(projected_gradient=1.0 if rounds else math.nan, rounds=rounds,
+                           converged=converged, starts_agreeing=agree, starts=12)
         return {"certificate": cert.as_dict(), "starts": [{"message": message}],
                 "basin": basin}
 
     edge = f"LD_SLSQP: {EDGE_STALL}: every step along the projected gradient failed"
-    assert R._cert_label(run(False, 3, edge)) == "edge"
+    assert R._cert_label(run(False, 3, edge, rounds=4)) == "edge"
+    assert R._cert_label(run(False, 3, edge)) == "no"  # 0 restarts: a start point kept
     assert R._cert_label(run(True, 3, "LD_SLSQP: converged")) == "yes"
     assert R._cert_label(run(False, 3, "LD_SLSQP: the gradient at the best point failed")) == "no"
     assert R._cert_label(run(True, 2, "LD_SLSQP: converged")) == "no"
@@ -592,11 +603,11 @@ def test_the_report_labels_edge_certificates_and_basin_stages():
             "from_certificate": "converged: ...; 1 of 12 starts within 0.1 % of the best",
             "basin_certificate": "converged: ...; 3 of 3 starts within 0.1 % of the best",
             "other_optimum_W": 1029.29}
-    note = R._basin_note(run(True, 3, "", kept))
+    note = R._basin_note(run(True, 3, "", kept, rounds=4))
     assert note == ("; basin stage, from the first optimization's best 1035.72 W (1 of 12 "
                     "starts within 0.1 % of the best), whose other starts agree on 1029.29 W")
     first = dict(kept, kept="first", basin_W=987.01,
                  basin_certificate="NOT converged: ...; 1 of 12 starts within 0.1 % of the best")
-    assert R._basin_note(run(False, 1, edge, first)) == (
+    assert R._basin_note(run(False, 1, edge, first, rounds=5)) == (
         "; basin stage from it: 987.01 W, 1 of 12 starts within 0.1 % of the best")
     assert R._basin_note(run(True, 3, "")) == ""
