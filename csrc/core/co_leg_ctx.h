@@ -2,9 +2,9 @@
  * co_leg_ctx.h - the context of one leg's integration, shared by its CVODES set-up
  * (co_leg_cvode.c), the driver (co_simulate.c), the arrow linear solver (co_arrow.c), the
  * forward sensitivities (co_sens.c), the adjoint gradient (co_adjoint.c) and the gradient
- * driver (co_simulate_sens.c); private to the core.  The arrow
- * matrix and the sensitivities' per-leg Jacobian entries (struct leg_sens) are here because the
- * adjoint's backward problem reads and fills them too; the header includes none of these files.
+ * driver (co_simulate_sens.c); private to the core.  The arrow matrix and the sensitivities'
+ * per-leg Jacobian entries (struct leg_sens) are here because the adjoint's backward problem
+ * reads and fills them too; the header includes none of these files.
  */
 #ifndef CHAINOPT_CO_LEG_CTX_H
 #define CHAINOPT_CO_LEG_CTX_H

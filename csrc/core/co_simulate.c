@@ -5,11 +5,11 @@
  * The legs do not interact (pelvis fixed, crank prescribed), so each is its own ODE system of
  * CO_LEG_NY(nact) states, integrated from a documented initial state over `cycles` crank
  * revolutions; the last revolution is analysed (Rankin & Neptune 2008, sec. 2.4).  One leg's
- * integration is set up (co_leg_setup, co_leg_cvode.c), run over its output times (leg_run_cycles)
- * and its counters read (co_leg_statistics); co_simulate runs the right leg and then the left one (or takes the left
- * from the right, one_leg); co_simulate_sens.c runs the legs with forward sensitivities or with
- * the adjoint method (co_adjoint.c: CVodeF records checkpoints of the forward pass, and a
- * backward pass after it gives the gradient).
+ * integration is set up (co_leg_setup, co_leg_cvode.c), run over its output times
+ * (leg_run_cycles, here) and its counters read (co_leg_statistics); co_simulate runs the right
+ * leg and then the left one (or takes the left from the right, one_leg); co_simulate_sens.c
+ * runs the legs with forward sensitivities or with the adjoint method (co_adjoint.c: CVodeF
+ * records checkpoints of the forward pass, and a backward pass after it gives the gradient).
  *
  * Linear solver: CO_LS_ARROW is the structured solver of co_arrow.c (an analytic Jacobian of the
  * arrow-shaped Newton matrix, eliminated in O(nact)); CO_LS_DENSE is SUNDIALS' dense solver with
