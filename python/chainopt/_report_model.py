@@ -622,10 +622,11 @@ def write_model_sensitivity(ms: dict, out: str, *, rider=None, anneals=(), paths
              "along its projected gradient failed, so that the gradient cannot vanish: the edge "
              "holds the point) and at least 3 starts end within "
              f"{100 * AGREE_TOL:g} % of it (`edge` in the tables).  A run whose best start "
-             "converged or stopped at the edge but that fewer starts reached is optimized once more from that best design, its "
-             "further starts perturbed around it (the basin stage, `basin` in the run's "
-             "record); where it is kept, the run's certificate is that stage's, and the table "
-             "of certificates names the lower optimum the first starts agreed on.", ""]
+             "converged or stopped at the edge but that fewer starts reached is optimized "
+             "once more from that best design, its further starts perturbed around it (the "
+             "basin stage, `basin` in the run's record); where it is kept, the run's "
+             "certificate is that stage's, and the table of certificates names the lower "
+             "optimum the first starts agreed on.", ""]
     lines += _reproduce_lines(ms, anneals, paths, command_out or out)
     for cad in cads:
         lines += [f"## {cad:g} rpm", ""] + conclusion(ms, cad) + [""]

@@ -152,9 +152,7 @@ class DesignSpace:
         x = np.array(x, float)
         if not self.free_ring:
             return x, False
-        k = list(self.ring_index)
-        i = {name: N_EXC + k.index(j) for j, name in enumerate(("a", "b", "n1", "n2", "phi"))
-             if j in k}
+        i = self._ring_slots()
         phi = x[i["phi"]]
         if 45.0 <= phi < 135.0:
             return x, False
@@ -170,13 +168,17 @@ class DesignSpace:
         """dP/dx at the turned point (:meth:`turn_ring`) from dP/dx before the turn: the
         exchanged variables exchange their derivatives, dP/dphi is unchanged (a shift)."""
         g = np.array(g, float)
-        k = list(self.ring_index)
-        ia, ib = N_EXC + k.index(0), N_EXC + k.index(1)
-        g[[ia, ib]] = g[[ib, ia]]
-        if 2 in k:
-            i1, i2 = N_EXC + k.index(2), N_EXC + k.index(3)
-            g[[i1, i2]] = g[[i2, i1]]
+        i = self._ring_slots()
+        g[[i["a"], i["b"]]] = g[[i["b"], i["a"]]]
+        if "n1" in i:
+            g[[i["n1"], i["n2"]]] = g[[i["n2"], i["n1"]]]
         return g
+
+    def _ring_slots(self) -> dict:
+        """{"a", "b", ("n1", "n2",) "phi": index in x} of the ring's optimized parameters."""
+        k = list(self.ring_index)
+        return {name: N_EXC + k.index(j) for j, name in enumerate(("a", "b", "n1", "n2", "phi"))
+                if j in k}
 
     def fixed_ring(self) -> Chainring | None:
         """The ring when it is not optimized (None for a free ring)."""

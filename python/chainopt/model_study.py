@@ -304,10 +304,7 @@ def _wants_basin(cert: dict, best_message: str) -> bool:
     """A run's best start converged or stopped at the edge (:func:`stop_kind`), but fewer than
     CONVERGE["agree"] starts reached it: the run's basin stage is due (a saved run without one
     gets it on resume)."""
-    from .optimize import CONVERGE
-
-    return stop_kind(cert, best_message) is not None and \
-        (cert.get("starts_agreeing") or 0) < CONVERGE["agree"]
+    return stop_kind(cert, best_message) is not None and not run_certified(cert, best_message)
 
 
 def _other_optimum(r):
