@@ -517,9 +517,9 @@ def test_converge_drops_a_start_whose_periodic_check_fails(rider, monkeypatch):
 
 
 def test_converge_keeps_the_start_point_where_only_the_end_fails_the_check(rider, monkeypatch):
-    """Where the end of a start fails the periodic check but its start point passes, the
-    start point stands for the start (its periodic power, not converged): a start never ranks
-    below the design it began at."""
+    """Where the end of a start fails the periodic check but its start point passes, and no
+    point between them passes, the start point stands for the start (its periodic power, not
+    converged): a start never ranks below the design it began at."""
     import sys
 
     O = sys.modules["chainopt.optimize"]
@@ -527,8 +527,9 @@ def test_converge_keeps_the_start_point_where_only_the_end_fails_the_check(rider
     calls = []
 
     def fail_first(obj, x, *a, **k):
+        # the end (the first call) and the edge search's points (after the start point's)
         calls.append(np.array(x, float))
-        return math.nan if len(calls) == 1 else real(obj, x, *a, **k)
+        return real(obj, x, *a, **k) if len(calls) == 2 else math.nan
 
     monkeypatch.setattr(O, "periodic_power", fail_first)
     cv = {"starts": 2, "max_starts": 2, "round_evals": 2, "rtol": 1e-5}
@@ -541,6 +542,73 @@ def test_converge_keeps_the_start_point_where_only_the_end_fails_the_check(rider
     assert first.mean_crank_power == real(Objective(rider, 90, DesignSpace("circular")), x0)
     assert not first.certificate.converged
     assert "periodic check failed" in first.message and "start point kept" in first.message
+    assert math.isnan(first.path_power)
+    assert len(calls) >= 2 + O.EDGE_BISECTIONS
+
+
+def test_edge_search_finds_where_the_periodic_check_starts_to_fail(monkeypatch):
+    """The edge search keeps the best passing point of its bisection: along a segment whose
+    power rises linearly and whose points fail the periodic check beyond 0.7 of the way (or
+    the default path beyond 0.4), it ends within 2^-EDGE_BISECTIONS below 0.7 (0.4) at that
+    point's power; where everything beyond the start fails, nothing is kept."""
+    import sys
+
+    O = sys.modules["chainopt.optimize"]
+    xa, xb = np.zeros(3), np.ones(3)
+
+    class Obj:
+        def feasible(self, x):
+            return True
+
+    def fake(obj, x, *a, **k):
+        t = float(x[0])
+        return 100.0 + 10.0 * t if t < 0.7 else math.nan
+
+    monkeypatch.setattr(O, "periodic_power", fake)
+    monkeypatch.setattr(O, "_resimulate", lambda obj, x, *a: 1.0)
+    x, p, t = O._edge_search(Obj(), xa, 100.0, xb)
+    assert 0.7 - 2.0 ** -O.EDGE_BISECTIONS <= t < 0.7
+    assert np.allclose(x, t * xb)
+    assert p == pytest.approx(100.0 + 10.0 * t, rel=1e-15)
+    # a point must also simulate on the default path: where that fails beyond 0.4, the edge
+    # is found there
+    monkeypatch.setattr(O, "_resimulate",
+                        lambda obj, x, *a: 1.0 if x[0] < 0.4 else math.nan)
+    x, p, t = O._edge_search(Obj(), xa, 100.0, xb)
+    assert 0.4 - 2.0 ** -O.EDGE_BISECTIONS <= t < 0.4
+    monkeypatch.setattr(O, "periodic_power", lambda obj, x, *a, **k: math.nan)
+    x, p, t = O._edge_search(Obj(), xa, 100.0, xb)
+    assert x is None and math.isnan(p)
+
+
+def test_converge_keeps_the_edge_point_between_start_and_failed_end(rider, monkeypatch):
+    """Where the end of a start fails the periodic check, its start point passes and points
+    between pass, the best of them (the edge search) stands for the start, with its periodic
+    power and the message saying how far along it lies."""
+    import sys
+
+    O = sys.modules["chainopt.optimize"]
+    real = O.periodic_power
+    calls = []
+
+    def fail_end(obj, x, *a, **k):
+        calls.append(np.array(x, float))
+        return math.nan if len(calls) == 1 else real(obj, x, *a, **k)
+
+    monkeypatch.setattr(O, "periodic_power", fail_end)
+    cv = {"starts": 2, "max_starts": 2, "round_evals": 2, "rtol": 1e-5}
+    space = DesignSpace("circular")
+    x0 = space.effort_start()
+    r = chainopt.optimize(rider, 90, ring="circular", max_evals=6, threads=2, progress=False,
+                          cv_options=cv, x0=x0)
+    first = next(e for e in r.starts if e.seed == 0)
+    p0 = real(Objective(rider, 90, space), x0)
+    # the gradient stage climbed from x0 to the end: the points between gain over x0
+    assert "the default path pass" in first.message and "start point kept" not in first.message
+    assert any(np.array_equal(first.x, c) for c in calls[2:2 + O.EDGE_BISECTIONS])
+    assert first.mean_crank_power == real(Objective(rider, 90, space), first.x)
+    assert first.mean_crank_power > p0
+    assert not first.certificate.converged
     assert math.isnan(first.path_power)
 
 

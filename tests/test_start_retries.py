@@ -91,3 +91,32 @@ def test_the_gradient_retries_too(rider):
                    legs="auto", record=False)
     assert sim.stats["start_offset_deg"][0] == pytest.approx(-20.0)
     assert p == pytest.approx(sim.mean_crank_power, rel=1e-4)
+
+
+def test_an_unsettled_retry_is_a_result_where_none_settles():
+    """In steady mode the first retry that settles is kept; where none settles within the most
+    revolutions, the first that ran through is the result, unsettled (``stats["steady"]``
+    False), as a run from the rider's own start that does not settle is, and not the start's
+    failure.  The case (measured on the default rider, rtol 1e-5): the default excitation
+    without the gastrocnemius, from an initial foot angle of -5 deg, fails in revolution 1
+    (t = 0.38 s); from -15 and -25 deg (retries -10 and -20) it runs through 4 revolutions
+    without settling, from 5 and 15 deg it fails."""
+    from chainopt.design import GROUPS
+
+    v = np.array(chainopt.Excitation.default().vector, float)
+    v[4 * GROUPS.index("GAS")] = 0.0
+    exc = chainopt.Excitation.from_vector(v)
+    rider = chainopt.Rider.default().with_(pedal_angle0_deg=-5.0)
+    kw = dict(cadence_rpm=90, record=False)
+    with pytest.raises(IntegrationError, match="cannot reach the pedal") as e:
+        simulate(rider, Chainring.circular(), exc, start_retries=0, **kw)
+    assert e.value.time < 60.0 / 90
+    r = simulate(rider, Chainring.circular(), exc, **kw)
+    assert r.stats["start_offset_deg"] == pytest.approx((-10.0, 0.0))
+    assert not any(r.stats["steady"])
+    assert r.cycles == 4
+    # unsettled, the run is the paper's path (both legs, 4 revolutions), retried alike: the
+    # same motion, bit for bit
+    paper = simulate(rider, Chainring.circular(), exc, cycles=4, legs="both", **kw)
+    assert paper.stats["start_offset_deg"] == r.stats["start_offset_deg"]
+    assert r.mean_crank_power == paper.mean_crank_power

@@ -304,8 +304,9 @@ static const double start_retry_deg[4] = {-10.0, 10.0, -20.0, 20.0};
  * A leg whose integration fails within its first revolution (near the reach edge CVODE either
  * fails the step or runs out of steps) starts again from the offsets above (opt->start_retries
  * of them), without the spin-up, and the first run that succeeds (in steady mode: whose power
- * settles) is kept, its offset in res->start_offset[leg]; when none does, the first failure is
- * reported.  A fixed count (the paper's path) is thus changed only where it had no result. */
+ * settles; where none settles, the first that ran through) is kept, its offset in
+ * res->start_offset[leg]; when none runs through, the first failure is reported.  A fixed count
+ * (the paper's path) is thus changed only where it had no result. */
 int co_simulate_leg(const co_model *m, const co_crank *crank, const co_simopts *opt, int leg,
                     double left_phase, int extra_half, double *rec, co_simresult *res,
                     const sens_setup *ss, co_sensresult *sres, char *err, size_t errsz) {
@@ -314,7 +315,7 @@ int co_simulate_leg(const co_model *m, const co_crank *crank, const co_simopts *
   int status = simulate_leg_from(m, crank, opt, leg, left_phase, 0.0, extra_half, rec, res, ss,
                                  sres, err, errsz);
   if (status != CO_ERR_CVODE || res->fail_t > crank->period) return status;
-  /* the first failure, reported if no retry settles */
+  /* the first failure, reported if no retry runs through */
   char first_err[1024];
   const double fail_t = res->fail_t, fail_theta = res->fail_theta;
   const int fail_flag = res->fail_flag;
@@ -326,6 +327,7 @@ int co_simulate_leg(const co_model *m, const co_crank *crank, const co_simopts *
    * 8000-9300 over 6 of them on the R&N ring) */
   if (o1.max_steps > CO_RETRY_MAX_STEPS) o1.max_steps = CO_RETRY_MAX_STEPS;
   const int n = opt->start_retries < 4 ? opt->start_retries : 4;
+  int unsettled = -1; /* the first retry that ran through without settling */
   for (int j = 0; j < n; j++) {
     const double off = start_retry_deg[j] * CO_PI / 180.0;
     res->warn_pennation = wpen;
@@ -333,6 +335,23 @@ int co_simulate_leg(const co_model *m, const co_crank *crank, const co_simopts *
     int st = simulate_leg_from(m, crank, &o1, leg, left_phase, off, extra_half, rec, res, ss,
                                sres, err, errsz);
     if (st == CO_OK && res->steady[leg]) {
+      res->start_offset[leg] = off;
+      return CO_OK;
+    }
+    if (st == CO_OK && unsettled < 0) unsettled = j;
+  }
+  /* None settled, but one ran through: it is the result, unsettled (res->steady), as a run from
+   * the rider's own start that does not settle within cycles_max is.  Measured at the edge of
+   * the 1 % tendon's 60-rpm ellipse (docs/model_sensitivity, rtol 1e-7): the rider's start fails
+   * in revolution 1; from -10 deg 4 revolutions run through without settling, and the powers
+   * after 10 and 20 agree within 6e-6. */
+  if (unsettled >= 0) {
+    const double off = start_retry_deg[unsettled] * CO_PI / 180.0;
+    res->warn_pennation = wpen;
+    res->warn_lm = wlm;
+    int st = simulate_leg_from(m, crank, &o1, leg, left_phase, off, extra_half, rec, res, ss,
+                               sres, err, errsz);
+    if (st == CO_OK) {
       res->start_offset[leg] = off;
       return CO_OK;
     }

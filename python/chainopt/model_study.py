@@ -255,8 +255,9 @@ def stop_kind(cert: dict, best_message: str) -> str | None:
     if cert.get("converged"):
         return "converged"
     # the stage's own end, with the certificate of its restarts: a start whose end failed the
-    # periodic check keeps its start point instead, with an empty certificate (0 restarts, no
-    # projected gradient), though its message names where the stage stopped
+    # periodic check keeps its start point, or the edge point between the two, instead, with an
+    # empty certificate (0 restarts, no projected gradient), though its message names where the
+    # stage stopped
     pg = cert.get("projected_gradient")
     own_end = (cert.get("rounds") or 0) >= 1 and pg is not None and math.isfinite(pg)
     return "edge" if own_end and EDGE_STALL in (best_message or "") else None

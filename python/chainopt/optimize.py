@@ -64,7 +64,7 @@ from .anneal import anneal
 from .chainring import Chainring
 from .design import N_EXC, DesignSpace
 from .errors import AccuracyError, OptimizationError
-from .simulate import ENERGY_RESIDUAL_MAX, RTOL_MAX, check_tolerances
+from .simulate import ENERGY_RESIDUAL_MAX, RTOL_MAX, SIMOPT_DEFAULTS, check_tolerances
 from .excitation import Excitation
 from .rider import Rider
 # the objective and the NLopt drivers live in their own modules; their public names (and the
@@ -72,8 +72,8 @@ from .rider import Rider
 from .objective import (CONVERGE_RTOL, DEFAULT_RTOL, FAILED, GRADIENT_MAX_STEPS,  # noqa: F401
                         GRADIENT_RTOL, RATIO_TOL, _INTERRUPTED, Objective, _BudgetSpent,
                         _gradient, _guarded, _Interrupted, _sigint_stops, _stop_message,
-                        check_cycles, gradient, path_kwargs, periodic_power,
-                        projected_gradient, verify_power)
+                        PERIODIC_RTOL, _resimulate, check_cycles, gradient, path_kwargs,
+                        periodic_power, projected_gradient, verify_power)
 from ._progress import Bar, interactive
 from ._nlopt import (MULTISTART, NLOPT_GLOBAL, NLOPT_GRADIENT, NLOPT_LOCAL,  # noqa: F401
                      _multistart, _nlopt_grad_run, _nlopt_run, ratio_constraint)
@@ -632,6 +632,51 @@ def _converge_local(obj, xs, budget, cv, hist):
         return x, v, cert, msg
 
 
+#: bisection steps of :func:`_edge_search` (the edge found to 2^-6 of the segment)
+EDGE_BISECTIONS = 6
+
+
+def _edge_passes(obj, x) -> float:
+    """The periodic power of x (:func:`periodic_power`) where x passes the periodic check and
+    also simulates on the default path (``chainopt.simulate``'s steady revolutions, at its
+    default rtol and at the periodic check's), else nan: a design kept at the edge must be one
+    a user can simulate as it is (measured before the start retries kept an unsettled run,
+    docs/model.md: 0.953 of the way along the 1 % tendon's 60-rpm segment below, the periodic
+    check passed and the default path failed)."""
+    if not obj.feasible(x):
+        return math.nan
+    try:
+        p = periodic_power(obj, x)
+        if math.isfinite(p):
+            for rt in (SIMOPT_DEFAULTS["rtol"], PERIODIC_RTOL):
+                if not math.isfinite(_resimulate(obj, x, rt, path_kwargs("steady"),
+                                                 "the default path")):
+                    return math.nan
+    except AccuracyError:
+        return math.nan
+    return p
+
+
+def _edge_search(obj, xa, pa, xb):
+    """The best point that passes :func:`_edge_passes` on the segment from ``xa`` (it passes,
+    power ``pa``) to ``xb`` (it fails the periodic check), by bisection on where the check
+    starts to fail: (x, power, fraction of the way) or (None, nan, 0) if no point beyond xa
+    passes and gains.  Points beyond ``obj.max_ratio`` count as failing."""
+    lo_t, hi_t = 0.0, 1.0
+    best = (None, math.nan, 0.0)
+    for _ in range(EDGE_BISECTIONS):
+        t = 0.5 * (lo_t + hi_t)
+        xt = xa + t * (xb - xa)
+        pt = _edge_passes(obj, xt)
+        if math.isfinite(pt):
+            lo_t = t
+            if pt > (pa if best[0] is None else best[1]):
+                best = (xt, pt, t)
+        else:
+            hi_t = t
+    return best
+
+
 def _start_anchor(k, ends, n_anchors, K) -> int:
     """The anchor (row of optimize's x0) of start ``k`` of method "converge": the first
     ``n_anchors`` starts begin at their anchors, the rest of the first ``K`` go round them in
@@ -769,7 +814,19 @@ def _converge(obj, space, x0, max_evals, seed, chains, sa_options, bar, cv, free
                     except AccuracyError:
                         p0 = math.nan
                 if math.isfinite(p0):
-                    m += f"; its start point kept: {p0:.2f} W"
+                    # between the two lies the edge of the designs whose periodic motion
+                    # simulates: the best point of a bisection along the segment stands for
+                    # the start (tools/edge_step_scan.py --from-known: on the 1 % and rigid
+                    # tendons' 60-rpm ellipses the power rises along it to 813.94 and 820.88 W
+                    # at 0.9 of the way, and of the points scanned only the end fails)
+                    xe, pe, te = _edge_search(obj, space.recenter(xs), p0, x)
+                    if xe is not None:
+                        m += (f"; its start point: {p0:.2f} W; the periodic check and the "
+                              f"default path pass {te:.3f} of the way to the end: {pe:.2f} W "
+                              "kept")
+                        xs, p0 = xe, pe
+                    else:
+                        m += f"; its start point kept: {p0:.2f} W"
             elif abs(per_p / pp - 1.0) > AGREE_TOL:
                 m += (f"; periodic power {per_p:.2f} W against {pp:.2f} W on the gradient "
                       f"stage's path: the motion settles slowly")

@@ -326,7 +326,8 @@ def simulate(rider: Rider, ring: Chainring, excitation: Excitation | None = None
     leg's integration fails within its first revolution (the start transient), start it again
     from the initial foot angle -10, +10, -20, +20 deg off (rider's ``pedal_angle0_deg``, up to
     this many of them, in that order) and keep the first run that succeeds and, in steady mode,
-    settles (default ``_core.SIMOPT_DEFAULTS["start_retries"]``, 4; 0: never);
+    settles (where none settles, the first that ran through, ``stats["steady"]`` False; default
+    ``_core.SIMOPT_DEFAULTS["start_retries"]``, 4; 0: never);
     ``stats["start_offset_deg"]`` says where each leg started.
 
     Raises :class:`IntegrationError` if CVODE fails (with time and crank angle),
