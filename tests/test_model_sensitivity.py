@@ -534,6 +534,61 @@ def test_a_converged_best_no_other_start_reached_gets_a_basin_stage(rider, tmp_p
     np.testing.assert_array_equal(calls[1][1], calls[0][2])
 
 
+def test_a_basin_stage_that_does_not_certify_gets_a_fine_basin_stage(rider, tmp_path,
+                                                                    monkeypatch):
+    """Where the basin stage leaves the run uncertified (its best converged, fewer than
+    CONVERGE["agree"] starts reached it), the same optimization runs once more from the best
+    design with its further starts perturbed by FINE_BASIN_SPREAD ("basin_fine" in the record,
+    its own checkpoint); on resume a saved run with the basin stage but without the fine one
+    gets the fine one alone, from the saved best, and one with both is reused as saved."""
+    import dataclasses
+
+    from chainopt.optimize import Certificate
+
+    calls = []
+    real = M.optimize
+
+    def fake(rider_, cad, *, x0=None, checkpoint=None, **kw):
+        r = real(rider_, cad, x0=x0, checkpoint=checkpoint, **kw)
+        calls.append((os.path.basename(checkpoint), None if x0 is None
+                      else np.asarray(x0, float), kw["cv_options"].get("spread")))
+        if not checkpoint.endswith("-basin-fine.ckpt"):  # converged, reached once
+            cert = Certificate(1e-4, (), 0.0, 2, True, 1e-5, 1, 3)
+            r = dataclasses.replace(r, certificate=cert)
+        return r
+
+    monkeypatch.setattr(M, "optimize", fake)
+    ck = str(tmp_path / "ck")
+    kw = dict(cadences=(90,), rings=("circular",), max_evals=4, cv_options=TINY,
+              checkpoint_dir=ck, warm_start=False)
+    out = study.model_sensitivity(rider, alternatives=["default"], resume=True, **kw)
+    (run,) = out["runs"]
+    assert [c[0] for c in calls] == ["default-90rpm-circular.ckpt",
+                                     "default-90rpm-circular-basin.ckpt",
+                                     "default-90rpm-circular-basin-fine.ckpt"]
+    assert calls[1][2] is None and calls[2][2] == M.FINE_BASIN_SPREAD
+    fine = run["basin_fine"]
+    assert fine["spread"] == M.FINE_BASIN_SPREAD and fine["kept"] in ("first", "fine basin")
+    kept_w = fine["basin_W"] if fine["kept"] == "fine basin" else fine["from_W"]
+    assert run["mean_crank_power_W"] == kept_w
+    assert "1 of 3 starts" in fine["from_certificate"]
+    assert run["basin"]["kept"] in ("first", "basin")
+    # resumed with both stages on record: reused as saved, nothing optimized
+    calls.clear()
+    again = study.model_sensitivity(rider, alternatives=["default"], resume=True, **kw)
+    assert calls == [] and again["runs"][0] == run
+    # a saved run with the basin stage but not the fine one: the fine one alone, from its best
+    path = os.path.join(ck, "default-90rpm-circular.json")
+    saved = json.load(open(path))
+    saved.pop("basin_fine")
+    saved["certificate"] = Certificate(1e-4, (), 0.0, 2, True, 1e-5, 1, 3).as_dict()
+    json.dump(saved, open(path, "w"))
+    study.model_sensitivity(rider, alternatives=["default"], resume=True, **kw)
+    assert [c[0] for c in calls] == ["default-90rpm-circular-basin-fine.ckpt"]
+    np.testing.assert_array_equal(calls[0][1], np.asarray(saved["result"]["x"], float))
+    assert json.load(open(path))["basin_fine"]["from_W"] == saved["mean_crank_power_W"]
+
+
 def test_other_optimum_is_the_power_most_starts_agree_on_below_the_best():
     from types import SimpleNamespace as NS
 
@@ -573,6 +628,12 @@ def test_a_run_is_certified_where_its_best_converged_or_stopped_at_the_edge():
     kept = dict(three, rounds=0, projected_gradient=math.nan)
     assert M.stop_kind(kept, edge + "; the periodic check failed (...); its start point kept: "
                        "818.28 W") is None
+    # the edge search's point, next to a design that fails the periodic check, is one
+    from chainopt.optimize import EDGE_KEPT
+    searched = (edge + "; the periodic check failed (...); its start point: 818.28 W; "
+                f"{EDGE_KEPT} 0.734 of the way to the end: 820.64 W kept")
+    assert M.stop_kind(kept, searched) == "edge" and M.run_certified(kept, searched)
+    assert not M.run_certified(dict(kept, starts_agreeing=1), searched)
     assert M.stop_kind(dict(three, converged=True), "") == "converged"
     assert M.run_certified(dict(three, converged=True), "")
     assert M.stop_kind(three, "LD_SLSQP: the gradient at the best point failed") is None
@@ -611,3 +672,24 @@ def test_the_report_labels_edge_certificates_and_basin_stages():
     assert R._basin_note(run(False, 1, edge, first, rounds=5)) == (
         "; basin stage from it: 987.01 W, 1 of 12 starts within 0.1 % of the best")
     assert R._basin_note(run(True, 3, "")) == ""
+    from chainopt.optimize import EDGE_KEPT
+    assert "every step along" in R._edge_note(run(False, 3, edge, rounds=4))
+    kept_edge = run(False, 3, edge + f"; its start point: 987.01 W; {EDGE_KEPT} 0.562 of the "
+                    "way to the end: 987.02 W kept")
+    assert R._cert_label(kept_edge) == "edge"
+    assert "failed the periodic check" in R._edge_note(kept_edge)
+    # the fine basin stage after a basin stage that was not kept
+    r = run(True, 3, "", first, rounds=4)
+    r["basin_fine"] = {"spread": 0.01, "from_W": 987.02, "basin_W": 987.0157,
+                       "kept": "fine basin",
+                       "from_certificate": "NOT converged: ...; 1 of 12 starts within 0.1 % "
+                                           "of the best",
+                       "basin_certificate": "NOT converged: ...; 3 of 4 starts within 0.1 % "
+                                            "of the best"}
+    assert R._basin_note(r) == (
+        "; basin stage from it: 987.01 W, 1 of 12 starts within 0.1 % of the best; fine basin "
+        "stage (starts perturbed by 1 %), from 987.02 W (1 of 12 starts within 0.1 % of the "
+        "best)")
+    r["basin_fine"]["kept"] = "first"
+    assert R._basin_note(r).endswith(
+        "; fine basin stage (1 %) from it: 987.02 W, 3 of 4 starts within 0.1 % of the best")

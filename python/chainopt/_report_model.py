@@ -520,19 +520,46 @@ def _reproduce_lines(ms, anneals, paths, out) -> list:
              "those runs found, so that a run ends at least as high.", ""])
 
 
+def _edge_note(run) -> str:
+    """The certificate table's note on a run certified at the edge: which edge holds its best
+    start (model_study.stop_kind)."""
+    from .model_study import saved_best_message
+    from .optimize import EDGE_KEPT
+
+    if EDGE_KEPT in saved_best_message(run):
+        return ("; certified at the edge: the best start's end failed the periodic check, and "
+                "the best point between its start and that end that passes was kept, next to "
+                "one that fails")
+    return ("; certified at the edge: the best start stopped where every step along its "
+            "projected gradient failed")
+
+
 def _basin_note(run) -> str:
-    """The certificate table's note on a run's basin stage (model_study, "basin"): where it
-    was kept, from which first result, and the lower optimum the first starts agreed on."""
+    """The certificate table's note on a run's basin stages (model_study, "basin" and
+    "basin_fine"): where each was kept, from which first result, and the lower optimum the
+    first starts agreed on."""
     b = run.get("basin")
     if not b:
         return ""
     if b.get("kept") != "basin":
-        return (f"; basin stage from it: {b['basin_W']:.2f} W, "
+        note = (f"; basin stage from it: {b['basin_W']:.2f} W, "
                 f"{b['basin_certificate'].rsplit('; ', 1)[-1]}")
-    first = b["from_certificate"].rsplit("; ", 1)[-1]
-    other = b.get("other_optimum_W")
-    return (f"; basin stage, from the first optimization's best {b['from_W']:.2f} W ({first})"
-            + ("" if other is None else f", whose other starts agree on {other:.2f} W"))
+    else:
+        first = b["from_certificate"].rsplit("; ", 1)[-1]
+        other = b.get("other_optimum_W")
+        note = (f"; basin stage, from the first optimization's best {b['from_W']:.2f} W "
+                f"({first})" + ("" if other is None
+                                else f", whose other starts agree on {other:.2f} W"))
+    f = run.get("basin_fine")
+    if f:
+        pct = f"{100 * f['spread']:g} %"
+        if f.get("kept") != "fine basin":
+            note += (f"; fine basin stage ({pct}) from it: {f['basin_W']:.2f} W, "
+                     f"{f['basin_certificate'].rsplit('; ', 1)[-1]}")
+        else:
+            note += (f"; fine basin stage (starts perturbed by {pct}), from "
+                     f"{f['from_W']:.2f} W ({f['from_certificate'].rsplit('; ', 1)[-1]})")
+    return note
 
 
 def write_model_sensitivity(ms: dict, out: str, *, rider=None, anneals=(), paths=(),
@@ -548,6 +575,7 @@ def write_model_sensitivity(ms: dict, out: str, *, rider=None, anneals=(), paths
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from .model_study import FINE_BASIN_SPREAD
     from .plotting import plot_pedal_angles, plot_ring_path, plot_tornado
 
     os.makedirs(out, exist_ok=True)
@@ -620,13 +648,18 @@ def write_model_sensitivity(ms: dict, out: str, *, rider=None, anneals=(), paths
              f"{100 * AGREE_TOL:g} % of its best, or when its best start stopped at the "
              "edge of the designs that simulate (its restarts stopped gaining and every step "
              "along its projected gradient failed, so that the gradient cannot vanish: the edge "
-             "holds the point) and at least 3 starts end within "
-             f"{100 * AGREE_TOL:g} % of it (`edge` in the tables).  A run whose best start "
-             "converged or stopped at the edge but that fewer starts reached is optimized "
-             "once more from that best design, its further starts perturbed around it (the "
-             "basin stage, `basin` in the run's record); where it is kept, the run's "
-             "certificate is that stage's, and the table of certificates names the lower "
-             "optimum the first starts agreed on.", ""]
+             "holds the point; or its end failed the periodic check and the best point "
+             "between it and its start that passes was kept, next to one that fails) and at "
+             f"least 3 starts end within {100 * AGREE_TOL:g} % of it (`edge` in the tables).  "
+             "A run whose best start converged or stopped at the edge but that fewer starts "
+             "reached is optimized once more from that best design, its further starts "
+             "perturbed around it by the method's 5 % of each range (the basin stage, `basin` "
+             "in the run's record), and where that leaves it uncertified, once more with "
+             f"starts perturbed by {100 * FINE_BASIN_SPREAD:g} % (the fine basin stage, "
+             "`basin_fine`: whether it is a local optimum that starts near it come back to); "
+             "where a stage is kept, the run's certificate is that stage's, and the table of "
+             "certificates names the first result and the lower optimum the first starts "
+             "agreed on.", ""]
     lines += _reproduce_lines(ms, anneals, paths, command_out or out)
     for cad in cads:
         lines += [f"## {cad:g} rpm", ""] + conclusion(ms, cad) + [""]
@@ -669,9 +702,8 @@ def write_model_sensitivity(ms: dict, out: str, *, rider=None, anneals=(), paths
     for r in ms["runs"]:
         lines.append(f"| {r['alternative']} | {float(r['cadence_rpm']):g} | {r['ring']} | "
                      f"{r['mean_crank_power_W']:.2f} | {r['certificate_text']}"
-                     + ("; certified at the edge: the best start stopped where every step "
-                        "along its projected gradient failed" if _cert_label(r) == "edge"
-                        else "") + f"{_basin_note(r)} |")
+                     + (_edge_note(r) if _cert_label(r) == "edge" else "")
+                     + f"{_basin_note(r)} |")
     if curves:
         lines += ["", "## Pedal angle", "",
                   "`pedal_angles.png`: the right foot's angle in the world over the cycle for the "

@@ -249,11 +249,17 @@ def stop_kind(cert: dict, best_message: str) -> str | None:
     """How a run's best start stopped: ``"converged"`` (its certificate says so), ``"edge"``
     (at the edge of the designs that simulate, :data:`chainopt.optimize.EDGE_STALL`: every
     step along its projected gradient failed after its restarts stopped gaining, so the
-    gradient cannot vanish and the edge holds the point), else None."""
-    from .optimize import EDGE_STALL
+    gradient cannot vanish and the edge holds the point; or
+    :data:`chainopt.optimize.EDGE_KEPT`: the edge search kept it next to a design that fails
+    the periodic check), else None."""
+    from .optimize import EDGE_KEPT, EDGE_STALL
 
     if cert.get("converged"):
         return "converged"
+    # a point the edge search kept lies within 2^-EDGE_BISECTIONS of its segment from a design
+    # that fails the periodic check: the edge holds it, as it holds a stage's stalled end
+    if EDGE_KEPT in (best_message or ""):
+        return "edge"
     # the stage's own end, with the certificate of its restarts: a start whose end failed the
     # periodic check keeps its start point, or the edge point between the two, instead, with an
     # empty certificate (0 restarts, no projected gradient), though its message names where the
@@ -327,6 +333,52 @@ def _other_optimum(r):
     return None
 
 
+#: the spread (a fraction of each range) of the fine basin stage's perturbed starts: where the
+#: basin stage's (the method's 5 %) does not certify a run, starts this near its best ask whether
+#: it is a local optimum at all (measured on the saddle +2 cm's 90-rpm ellipse, at the straight
+#: knee: of 12 starts at 5 % one came back, of 3 at 1 % all three ended within 0.1 %)
+FINE_BASIN_SPREAD = 0.01
+
+
+def _run_record(name, cad, ring, settings, r, retry, basin) -> dict:
+    """A run's saved record from its optimization result ``r`` (the one kept)."""
+    from .study import _opt_to_json, start_dict
+
+    return {"alternative": name, "cadence_rpm": cad, "ring": ring, "settings": settings,
+            "mean_crank_power_W": r.mean_crank_power,
+            "ratio": r.ratio, "orientation_deg": None if r.ring.is_circular
+            else r.ring.orientation_deg, "n1": r.ring.n1, "n2": r.ring.n2,
+            "certificate": r.certificate.as_dict(), "certificate_text": r.certificate.summary(),
+            "bound_notes": r.bound_summary(), "nfev": r.nfev, "wall_time_s": r.wall_time,
+            "starts": [start_dict(r, e) for e in r.starts], "result": _opt_to_json(r),
+            "retry": retry, "basin": basin}
+
+
+def _fine_basin(rec: dict, run, record_of) -> dict:
+    """The fine basin stage of a run's record ``rec`` (``"basin_fine"`` in it): where its best
+    start converged or stopped at the edge and the basin stage did not certify it, the same
+    optimization once more from its best design, its further starts perturbed by
+    FINE_BASIN_SPREAD; the higher power is kept, as for the basin stage (``record_of(r4)``
+    builds the record of the stage's result).  A record that does not want it is returned as
+    it is."""
+    from types import SimpleNamespace
+
+    if not _wants_basin(rec["certificate"], saved_best_message(rec)):
+        return rec
+    r4 = run(np.asarray(rec["result"]["x"], float), "-basin-fine", FINE_BASIN_SPREAD)
+    stage = {"spread": FINE_BASIN_SPREAD, "from_W": rec["mean_crank_power_W"],
+             "basin_W": r4.mean_crank_power, "from_certificate": rec["certificate_text"],
+             "basin_certificate": r4.certificate.summary()}
+    if _keep_second(SimpleNamespace(mean_crank_power=rec["mean_crank_power_W"]), r4):
+        rec = record_of(r4)
+        stage["kept"] = "fine basin"
+    else:
+        rec = dict(rec)
+        stage["kept"] = "first"
+    rec["basin_fine"] = stage
+    return rec
+
+
 def continuation_order(cadences) -> dict:
     """Which cadence each cadence's optimizations continue from: the middle one of the sorted
     cadences (the lower middle for an even count) from none, every other from its neighbour
@@ -344,8 +396,6 @@ def continuation_order(cadences) -> dict:
 
 def _sensitivity_task(task: dict) -> dict:
     """One re-optimization of the study (a top-level function, for process pools)."""
-    from .study import _opt_to_json, start_dict
-
     name, cad, ring = task["alternative"], task["cadence_rpm"], task["ring"]
     base = _run_file(task["checkpoint_dir"], name, cad, ring) if task["checkpoint_dir"] else None
     rider = alternative_rider(name, task["rider"])
@@ -355,20 +405,35 @@ def _sensitivity_task(task: dict) -> dict:
     x0 = task.get("x0")
     if x0 is not None:
         settings["x0"] = np.asarray(x0, float).tolist()  # a start, or a row per anchor
+    saved_ok = None
     if base and task["resume"] and os.path.exists(base + ".json"):
         with open(base + ".json", encoding="utf-8") as fh:
             saved = json.load(fh)
-        if saved.get("settings") == json.loads(json.dumps(settings)) and (
-                saved.get("basin") is not None or
-                not _wants_basin(saved["certificate"], saved_best_message(saved))):
-            return saved
-    def run(start, tag):
+        if saved.get("settings") == json.loads(json.dumps(settings)):
+            wants = _wants_basin(saved["certificate"], saved_best_message(saved))
+            if not wants or saved.get("basin_fine") is not None:
+                return saved
+            if saved.get("basin") is not None:
+                saved_ok = saved
+    def run(start, tag, spread=None):
+        cv = dict(task["cv_options"] or {})
+        if spread is not None:
+            cv["spread"] = spread
         return optimize(rider, cad, ring=ring, method="converge", seed=task["seed"],
                         x0=None if start is None else np.asarray(start, float),
-                        max_evals=task["max_evals"], cv_options=task["cv_options"],
+                        max_evals=task["max_evals"], cv_options=cv,
                         threads=task["threads"], progress=False,
                         checkpoint=None if base is None else base + tag + ".ckpt",
                         resume=task["resume"])
+
+    if saved_ok is not None:
+        # saved with its basin stage, which did not certify it: the fine basin stage alone,
+        # from the saved best (the first optimization and its stages stand as saved)
+        out = _fine_basin(saved_ok, run, lambda r4: _run_record(
+            name, cad, ring, settings, r4, saved_ok.get("retry"), saved_ok.get("basin")))
+        if base:
+            atomic_write_text(base + ".json", json.dumps(out, indent=1))
+        return out
 
     r = run(x0, "")
     retry = None
@@ -403,14 +468,10 @@ def _sensitivity_task(task: dict) -> dict:
             r = r3
         basin["kept"] = "basin" if r is r3 else "first"
 
-    out = {"alternative": name, "cadence_rpm": cad, "ring": ring, "settings": settings,
-           "mean_crank_power_W": r.mean_crank_power,
-           "ratio": r.ratio, "orientation_deg": None if r.ring.is_circular
-           else r.ring.orientation_deg, "n1": r.ring.n1, "n2": r.ring.n2,
-           "certificate": r.certificate.as_dict(), "certificate_text": r.certificate.summary(),
-           "bound_notes": r.bound_summary(), "nfev": r.nfev, "wall_time_s": r.wall_time,
-           "starts": [start_dict(r, e) for e in r.starts], "result": _opt_to_json(r),
-           "retry": retry, "basin": basin}
+    out = _run_record(name, cad, ring, settings, r, retry, basin)
+    if basin is not None:
+        out = _fine_basin(out, run, lambda r4: _run_record(name, cad, ring, settings, r4,
+                                                           retry, basin))
     if base:
         os.makedirs(os.path.dirname(base) or ".", exist_ok=True)
         atomic_write_text(base + ".json", json.dumps(out, indent=1))

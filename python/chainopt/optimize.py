@@ -634,6 +634,10 @@ def _converge_local(obj, xs, budget, cv, hist):
 
 #: bisection steps of :func:`_edge_search` (the edge found to 2^-6 of the segment)
 EDGE_BISECTIONS = 6
+#: how the message of a start names a point the edge search kept: within 2^-EDGE_BISECTIONS of
+#: its segment from a design that fails the periodic check, so at the edge of the designs whose
+#: periodic motion simulates
+EDGE_KEPT = "the periodic check and the default path pass"
 
 
 def _edge_passes(obj, x) -> float:
@@ -821,9 +825,8 @@ def _converge(obj, space, x0, max_evals, seed, chains, sa_options, bar, cv, free
                     # at 0.9 of the way, and of the points scanned only the end fails)
                     xe, pe, te = _edge_search(obj, space.recenter(xs), p0, x)
                     if xe is not None:
-                        m += (f"; its start point: {p0:.2f} W; the periodic check and the "
-                              f"default path pass {te:.3f} of the way to the end: {pe:.2f} W "
-                              "kept")
+                        m += (f"; its start point: {p0:.2f} W; {EDGE_KEPT} {te:.3f} of "
+                              f"the way to the end: {pe:.2f} W kept")
                         xs, p0 = xe, pe
                     else:
                         m += f"; its start point kept: {p0:.2f} W"
