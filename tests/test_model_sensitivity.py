@@ -480,12 +480,11 @@ def test_an_alternative_on_top_of_another_is_measured_against_it():
     assert "against fv-hill" not in "\n".join(conclusion(ms, 90.0))
 
 
-def test_a_converged_best_no_other_start_reached_gets_a_basin_stage(rider, tmp_path,
-                                                                     monkeypatch):
-    """A run whose best start converged but that fewer than CONVERGE["agree"] starts reached
-    is optimized once more from that best design ("basin" in its record, its own checkpoint);
-    the higher power is kept as for the retry; a saved run without the stage gets it on resume
-    and one with it is reused as saved."""
+def _study_with_optimize_wrapped(monkeypatch, tmp_path, uncertified_unless):
+    """The study's optimizer wrapped: each call is recorded as (checkpoint file name, x0,
+    result's x, cv_options' spread), and every result whose checkpoint does not end with
+    ``uncertified_unless`` is marked converged but reached by 1 of 3 starts (a basin stage
+    due); returns (calls, the model_sensitivity keywords of a one-run study)."""
     import dataclasses
 
     from chainopt.optimize import Certificate
@@ -495,21 +494,49 @@ def test_a_converged_best_no_other_start_reached_gets_a_basin_stage(rider, tmp_p
 
     def fake(rider_, cad, *, x0=None, checkpoint=None, **kw):
         r = real(rider_, cad, x0=x0, checkpoint=checkpoint, **kw)
-        calls.append((checkpoint, None if x0 is None else np.asarray(x0, float), r.x))
-        if not checkpoint.endswith("-basin.ckpt"):  # the first: converged, reached once
+        calls.append((os.path.basename(checkpoint), None if x0 is None
+                      else np.asarray(x0, float), r.x, kw["cv_options"].get("spread")))
+        if not checkpoint.endswith(uncertified_unless):
             cert = Certificate(1e-4, (), 0.0, 2, True, 1e-5, 1, 3)
             r = dataclasses.replace(r, certificate=cert)
         return r
 
     monkeypatch.setattr(M, "optimize", fake)
-    ck = str(tmp_path / "ck")
     kw = dict(cadences=(90,), rings=("circular",), max_evals=4, cv_options=TINY,
-              checkpoint_dir=ck, warm_start=False)
+              checkpoint_dir=str(tmp_path / "ck"), warm_start=False)
+    return calls, kw
+
+
+def _resave_without(ck, stage) -> dict:
+    """The one-run study's saved record in checkpoint dir ``ck`` without ``stage``, marked
+    converged but reached by 1 of 3 starts (as an earlier version's record), saved again."""
+    from chainopt.optimize import Certificate
+
+    path = os.path.join(ck, "default-90rpm-circular.json")
+    saved = json.load(open(path))
+    saved.pop(stage)
+    saved["certificate"] = Certificate(1e-4, (), 0.0, 2, True, 1e-5, 1, 3).as_dict()
+    json.dump(saved, open(path, "w"))
+    return saved
+
+
+def test_a_converged_best_no_other_start_reached_gets_a_basin_stage(rider, tmp_path,
+                                                                     monkeypatch):
+    """A run whose best start converged but that fewer than CONVERGE["agree"] starts reached
+    is optimized once more from that best design ("basin" in its record, its own checkpoint);
+    the higher power is kept as for the retry; a saved run without the stage gets it on resume
+    and one with it is reused as saved."""
+    # the first: converged, reached once
+    calls, kw = _study_with_optimize_wrapped(monkeypatch, tmp_path, "-basin.ckpt")
+    ck = kw["checkpoint_dir"]
     out = study.model_sensitivity(rider, alternatives=["default"], resume=True, **kw)
     (run,) = out["runs"]
     basin = run["basin"]
-    assert [os.path.basename(c[0]) for c in calls] == ["default-90rpm-circular.ckpt",
-                                                       "default-90rpm-circular-basin.ckpt"]
+    # the fine stage follows only where the basin stage was not kept (its result is the
+    # optimizer's own, not marked)
+    assert [c[0] for c in calls] == ["default-90rpm-circular.ckpt",
+                                     "default-90rpm-circular-basin.ckpt"] + (
+        ["default-90rpm-circular-basin-fine.ckpt"] if run["basin"]["kept"] == "first" else [])
     # from the first optimization's best design
     np.testing.assert_array_equal(calls[1][1], calls[0][2])
     assert os.path.exists(os.path.join(ck, "default-90rpm-circular-basin.ckpt"))
@@ -522,15 +549,12 @@ def test_a_converged_best_no_other_start_reached_gets_a_basin_stage(rider, tmp_p
     calls.clear()
     again = study.model_sensitivity(rider, alternatives=["default"], resume=True, **kw)
     assert calls == [] and again["runs"][0] == run
-    # a saved run without the stage (an earlier version's record) gets it on resume
-    path = os.path.join(ck, "default-90rpm-circular.json")
-    saved = json.load(open(path))
-    saved.pop("basin")
-    saved["certificate"] = Certificate(1e-4, (), 0.0, 2, True, 1e-5, 1, 3).as_dict()
-    json.dump(saved, open(path, "w"))
+    # a saved run without the stage (an earlier version's record) gets it on resume (and the
+    # fine stage after it where the basin stage is not kept)
+    _resave_without(ck, "basin")
     study.model_sensitivity(rider, alternatives=["default"], resume=True, **kw)
-    assert [os.path.basename(c[0]) for c in calls] == ["default-90rpm-circular.ckpt",
-                                                       "default-90rpm-circular-basin.ckpt"]
+    assert [c[0] for c in calls][:2] == ["default-90rpm-circular.ckpt",
+                                         "default-90rpm-circular-basin.ckpt"]
     np.testing.assert_array_equal(calls[1][1], calls[0][2])
 
 
@@ -541,32 +565,15 @@ def test_a_basin_stage_that_does_not_certify_gets_a_fine_basin_stage(rider, tmp_
     design with its further starts perturbed by FINE_BASIN_SPREAD ("basin_fine" in the record,
     its own checkpoint); on resume a saved run with the basin stage but without the fine one
     gets the fine one alone, from the saved best, and one with both is reused as saved."""
-    import dataclasses
-
-    from chainopt.optimize import Certificate
-
-    calls = []
-    real = M.optimize
-
-    def fake(rider_, cad, *, x0=None, checkpoint=None, **kw):
-        r = real(rider_, cad, x0=x0, checkpoint=checkpoint, **kw)
-        calls.append((os.path.basename(checkpoint), None if x0 is None
-                      else np.asarray(x0, float), kw["cv_options"].get("spread")))
-        if not checkpoint.endswith("-basin-fine.ckpt"):  # converged, reached once
-            cert = Certificate(1e-4, (), 0.0, 2, True, 1e-5, 1, 3)
-            r = dataclasses.replace(r, certificate=cert)
-        return r
-
-    monkeypatch.setattr(M, "optimize", fake)
-    ck = str(tmp_path / "ck")
-    kw = dict(cadences=(90,), rings=("circular",), max_evals=4, cv_options=TINY,
-              checkpoint_dir=ck, warm_start=False)
+    # the first and the basin stage: converged, reached once
+    calls, kw = _study_with_optimize_wrapped(monkeypatch, tmp_path, "-basin-fine.ckpt")
+    ck = kw["checkpoint_dir"]
     out = study.model_sensitivity(rider, alternatives=["default"], resume=True, **kw)
     (run,) = out["runs"]
     assert [c[0] for c in calls] == ["default-90rpm-circular.ckpt",
                                      "default-90rpm-circular-basin.ckpt",
                                      "default-90rpm-circular-basin-fine.ckpt"]
-    assert calls[1][2] is None and calls[2][2] == M.FINE_BASIN_SPREAD
+    assert calls[1][3] is None and calls[2][3] == M.FINE_BASIN_SPREAD
     fine = run["basin_fine"]
     assert fine["spread"] == M.FINE_BASIN_SPREAD and fine["kept"] in ("first", "fine basin")
     kept_w = fine["basin_W"] if fine["kept"] == "fine basin" else fine["from_W"]
@@ -578,11 +585,8 @@ def test_a_basin_stage_that_does_not_certify_gets_a_fine_basin_stage(rider, tmp_
     again = study.model_sensitivity(rider, alternatives=["default"], resume=True, **kw)
     assert calls == [] and again["runs"][0] == run
     # a saved run with the basin stage but not the fine one: the fine one alone, from its best
+    saved = _resave_without(ck, "basin_fine")
     path = os.path.join(ck, "default-90rpm-circular.json")
-    saved = json.load(open(path))
-    saved.pop("basin_fine")
-    saved["certificate"] = Certificate(1e-4, (), 0.0, 2, True, 1e-5, 1, 3).as_dict()
-    json.dump(saved, open(path, "w"))
     study.model_sensitivity(rider, alternatives=["default"], resume=True, **kw)
     assert [c[0] for c in calls] == ["default-90rpm-circular-basin-fine.ckpt"]
     np.testing.assert_array_equal(calls[0][1], np.asarray(saved["result"]["x"], float))
