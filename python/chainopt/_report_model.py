@@ -13,7 +13,7 @@ import numpy as np
 
 from ._checkpoint import atomic_write_text
 from .errors import ChainoptError
-from .optimize import AGREE_TOL, Certificate
+from .optimize import AGREE_TOL, CONVERGE, Certificate
 from .study import PAPER_TABLE1
 
 #: the paper's optimal ring (Table 1): the band the conclusion measures against -- ratio
@@ -653,7 +653,8 @@ def write_model_sensitivity(ms: dict, out: str, *, rider=None, anneals=(), paths
              f"least 3 starts end within {100 * AGREE_TOL:g} % of it (`edge` in the tables).  "
              "A run whose best start converged or stopped at the edge but that fewer starts "
              "reached is optimized once more from that best design, its further starts "
-             "perturbed around it by the method's 5 % of each range (the basin stage, `basin` "
+             f"perturbed around it by the method's {100 * CONVERGE['spread']:g} % of each "
+             "range (the basin stage, `basin` "
              "in the run's record), and where that leaves it uncertified, once more with "
              f"starts perturbed by {100 * FINE_BASIN_SPREAD:g} % (the fine basin stage, "
              "`basin_fine`: whether it is a local optimum that starts near it come back to); "

@@ -336,7 +336,7 @@ def _other_optimum(r):
 #: the spread (a fraction of each range) of the fine basin stage's perturbed starts: where the
 #: basin stage's (the method's 5 %) does not certify a run, starts this near its best ask whether
 #: it is a local optimum at all (measured on the saddle +2 cm's 90-rpm ellipse, at the straight
-#: knee: of 12 starts at 5 % one came back, of 3 at 1 % all three ended within 0.1 %)
+#: knee: of 12 starts at 5 % one came back, of 4 at 1 % three ended within 0.1 %)
 FINE_BASIN_SPREAD = 0.01
 
 
