@@ -667,18 +667,18 @@ def _edge_search(obj, xa, pa, xb):
     starts to fail: (x, power, fraction of the way) or (None, nan, 0) if no point beyond xa
     passes and gains.  Points beyond ``obj.max_ratio`` count as failing."""
     lo_t, hi_t = 0.0, 1.0
-    best = (None, math.nan, 0.0)
+    best, best_p, best_t = None, pa, 0.0
     for _ in range(EDGE_BISECTIONS):
         t = 0.5 * (lo_t + hi_t)
         xt = xa + t * (xb - xa)
         pt = _edge_passes(obj, xt)
         if math.isfinite(pt):
             lo_t = t
-            if pt > (pa if best[0] is None else best[1]):
-                best = (xt, pt, t)
+            if pt > best_p:
+                best, best_p, best_t = xt, pt, t
         else:
             hi_t = t
-    return best
+    return (None, math.nan, 0.0) if best is None else (best, best_p, best_t)
 
 
 def _start_anchor(k, ends, n_anchors, K) -> int:
