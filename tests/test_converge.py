@@ -448,7 +448,8 @@ def test_converge_starts_at_each_anchor(rider):
 
 def test_periodic_power_is_both_legs_over_ten_revolutions(rider):
     """The independent check of method "converge" is simulate's power with both legs, 10
-    revolutions, rtol 1e-7 (same integration: equal to rounding)."""
+    revolutions, rtol 1e-7 (same integration: equal to rounding; the drift limit it adds
+    changes no step)."""
     from chainopt.objective import PERIODIC_CYCLES, PERIODIC_RTOL, periodic_power
 
     space = DesignSpace("ellipse")
@@ -459,6 +460,85 @@ def test_periodic_power_is_both_legs_over_ten_revolutions(rider):
     ref = chainopt.simulate(rider, ring, exc, 90, cycles=PERIODIC_CYCLES, legs="both",
                             rtol=PERIODIC_RTOL, atol=PERIODIC_RTOL, record=False)
     assert periodic_power(obj, x) == pytest.approx(ref.mean_crank_power, rel=1e-12)
+
+
+def test_periodic_check_fails_a_leg_that_leaves_its_orbit():
+    """The periodic check holds both legs to the drift limit: on a design whose right leg
+    settles and whose left leg leaves the orbit (tests/data: its foot drifting 0.12, 0.22, 1.57
+    deg over revolutions 8, 10, 14), the check fails, while simulate's 10 revolutions without
+    the limit still give a power."""
+    from chainopt.model_study import alternative_rider
+    from chainopt.objective import DRIFT_MAX, PERIODIC_CYCLES, PERIODIC_RTOL, periodic_power
+
+    with open(os.path.join(HERE, "data", "davy_ellipse_left_leg_drifts.json")) as f:
+        case = json.load(f)
+    r = alternative_rider(case["alternative"])
+    space = DesignSpace(case["ring"])
+    x = np.array(case["x"])
+    exc, ring = space.decode(x)
+    res = chainopt.simulate(r, ring, exc, case["cadence_rpm"], cycles=PERIODIC_CYCLES,
+                            legs="both", rtol=PERIODIC_RTOL, atol=PERIODIC_RTOL, record=False)
+    right, left = res.stats["drift_deg"]
+    assert abs(right) < math.degrees(DRIFT_MAX) < abs(left)
+    assert math.isnan(periodic_power(Objective(r, case["cadence_rpm"], space), x))
+
+
+def _gradient_settling_after(monkeypatch, revolutions):
+    """Make the objective's gradients fail on the drift limit on paths shorter than
+    ``revolutions`` (as a slowly settling motion does); returns the list of the revolutions
+    of every gradient evaluation."""
+    import sys
+
+    from chainopt.errors import IntegrationError
+    from chainopt.objective import NONPERIODIC_TEXT
+
+    Ob = sys.modules["chainopt.objective"]
+    real, seen = Ob._gradient, []
+
+    def fake(*a, cycles, **k):
+        seen.append(cycles)
+        if cycles != "steady" and cycles < revolutions:
+            raise IntegrationError(f"right leg: {NONPERIODIC_TEXT}: the foot angle changed")
+        return real(*a, cycles=cycles, **k)
+
+    monkeypatch.setattr(Ob, "_gradient", fake)
+    return seen
+
+
+def test_gradient_stage_lengthens_its_path_for_a_slowly_settling_motion(rider, monkeypatch):
+    """Where the gradient stage's gradient fails on the drift limit, the stage doubles its
+    revolutions (4 -> 8 at 90 rpm) and goes on there; without ``lengthen``, or beyond
+    GRADIENT_LENGTHEN_MAX times the count, the start point fails."""
+    import sys
+
+    O = sys.modules["chainopt.optimize"]
+    seen = _gradient_settling_after(monkeypatch, 8)
+    space = DesignSpace("circular")
+    x0 = space.effort_start()
+    cv = dict(O.CONVERGE, round_evals=2)
+    obj = Objective(rider, 90, space, rtol=1e-5, atol=1e-5)
+    assert O._use_gradient_path(obj) and obj.cycles == 4
+    out = O._converge_local(obj, x0, 8, cv, [], lengthen=True)
+    assert out is not None and math.isfinite(out[1])
+    assert seen[:2] == [4, 8] and set(seen[1:]) == {8} and obj.cycles == 8 and obj.one_leg
+    obj.set_path(4, one_leg=True)
+    assert O._converge_local(obj, x0, 8, cv, [], lengthen=False) is None
+    seen.clear()
+    _gradient_settling_after(monkeypatch, 10 ** 6)
+    obj.set_path(4, one_leg=True)
+    assert O._converge_local(obj, x0, 8, cv, [], lengthen=True) is None
+    assert obj.cycles == O.GRADIENT_LENGTHEN_MAX * O.gradient_cycles(90)
+
+
+def test_converge_starts_again_on_the_gradient_stages_own_path(rider, monkeypatch):
+    """Each start of method "converge" begins on gradient_cycles' revolutions, whatever the
+    start before lengthened its path to, and the default path is back after the run."""
+    seen = _gradient_settling_after(monkeypatch, 8)
+    cv = {"starts": 2, "max_starts": 2, "round_evals": 2, "rtol": 1e-5}
+    r = chainopt.optimize(rider, 90, ring="circular", max_evals=8, threads=2, progress=False,
+                          cv_options=cv)
+    assert all(math.isfinite(e.mean_crank_power) for e in r.starts)
+    assert seen.count(4) == 2 and 8 in seen  # once per start, then lengthened
 
 
 def test_converge_judges_starts_by_the_periodic_power(rider, monkeypatch):

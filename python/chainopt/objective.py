@@ -50,6 +50,9 @@ GRADIENT_RTOL = 1e-6
 #: 0.2-0.43 a revolution and can still move 0.057 deg over the 6th, while the drifting design
 #: above changed by 0.48, 0.44, then 0.48 deg (factors 0.93 and 1.08).
 DRIFT_MAX = 1e-3
+#: what the C core's message says when a motion fails the drift limit (chainopt.h,
+#: CO_ERR_NONPERIODIC)
+NONPERIODIC_TEXT = "the motion is not periodic"
 
 
 def path_kwargs(cycles, one_leg: bool = False, drift_max: float | None = None) -> dict:
@@ -168,6 +171,8 @@ class Objective:
         self.reject_infeasible = True
         #: (x, power, gradient) of the last successful gradient evaluation
         self.last_grad = None
+        #: whether the last gradient evaluation failed on the drift limit (DRIFT_MAX)
+        self.last_nonperiodic = False
         self.cadence_rpm, self.rtol, self.atol, self.cycles, self.mode = (
             cadence_rpm, rtol, atol, check_cycles(cycles), mode)
         self.one_leg = False
@@ -343,8 +348,12 @@ class Objective:
             if resid > ENERGY_RESIDUAL_MAX:
                 self.ninaccurate += 1
                 p = math.nan
-        except (ChainoptError, ValueError):
+            self.last_nonperiodic = False
+        except (ChainoptError, ValueError) as e:
             p, g = math.nan, None
+            # the drift limit's error (co_simulate.c, CO_ERR_NONPERIODIC): the motion has not
+            # settled within the path's revolutions
+            self.last_nonperiodic = NONPERIODIC_TEXT in str(e)
         dt = time.perf_counter() - t
         self.time_grad += dt
         self.nfev += 1
@@ -471,7 +480,12 @@ def _resimulate(obj: "Objective", x, rtol: float, path: dict, what: str) -> floa
 #: atol PERIODIC_RTOL, the last one analysed.  Measured on docs/reproduce's former 120-rpm
 #: ellipse optimum (ratio 2.23), whose left leg settles slowly from its initial state: 1055.6,
 #: 1068.2, 1073.9, 1073.7 and 1073.6 W after 4, 6, 8, 10 and 14 revolutions (rtol 1e-7); 10
-#: is within 1e-4 of 14 there, and 4 to 14 agree within 2e-6 on motions that settle
+#: is within 1e-4 of 14 there, and 4 to 14 agree within 2e-6 on motions that settle.  The
+#: check holds both legs to the drift limit (DRIFT_MAX, a settling transient passing): the
+#: former best of docs/model_sensitivity's Davy & Audu ellipse at 90 rpm (999.75 W after 10
+#: revolutions) has a right leg that settles and a left leg that leaves the orbit -- its foot
+#: angle changed by 0.12, 0.22 and 1.57 deg over the 8th, 10th and 14th revolutions, and the
+#: leg could not reach the pedal in the 15th; every other run's best of that study passes
 PERIODIC_CYCLES = 10
 PERIODIC_RTOL = 1e-7
 
@@ -482,9 +496,12 @@ def periodic_power(obj: "Objective", x, cycles: int = PERIODIC_CYCLES,
     symmetry assumed), ``cycles`` revolutions at rtol = atol ``rtol``, the last analysed (nan
     if the simulation fails).  What a start of method "converge" is judged by: a motion that
     settles slowly from its initial state scores its settled power, whatever path its gradient
-    stage used.  Raises :class:`chainopt.AccuracyError` when the energy balance does not close
-    to :data:`ENERGY_RESIDUAL_MAX`."""
-    return _resimulate(obj, x, rtol, {"cycles": int(cycles), "one_leg": 0},
+    stage used; a leg whose foot angle changes by more than :data:`DRIFT_MAX` over the last
+    revolution, not shrinking like a settling transient, fails it (nan).  Raises
+    :class:`chainopt.AccuracyError` when the energy balance does not close to
+    :data:`ENERGY_RESIDUAL_MAX`."""
+    return _resimulate(obj, x, rtol, {"cycles": int(cycles), "one_leg": 0,
+                                      "drift_max": DRIFT_MAX},
                        f"the periodic check ({cycles} revolutions, rtol = {rtol:g})")
 
 

@@ -126,6 +126,32 @@ def gradient_cycles(cadence_rpm: float) -> int:
     return max(GRADIENT_CYCLES, math.ceil(GRADIENT_SECONDS * cadence_rpm / 60.0 - 1e-9))
 
 
+#: most revolutions of a gradient stage of method "converge", as a multiple of
+#: :func:`gradient_cycles`: where a gradient fails on the drift limit (DRIFT_MAX) -- the motion
+#: has not settled within the path's revolutions -- the start goes on from that point on twice
+#: the revolutions, up to this many times the count (:func:`_lengthen_gradient_path`).
+#: Measured on docs/model_sensitivity's Davy & Audu free ring at 90 rpm, whose foot settles by
+#: a factor 0.75-0.88 a revolution: its best start's one-leg foot angle changed by 0.103, 0.059,
+#: 0.038, 0.026 and 0.014 deg over the 4th, 6th, 8th, 10th and 14th revolutions (rtol 1e-7),
+#: so that 4 revolutions fail the drift limit (0.057 deg, shrinking by more than 0.7 a
+#: revolution) and 8 pass it
+GRADIENT_LENGTHEN_MAX = 4
+
+
+def _lengthen_gradient_path(obj) -> bool:
+    """Double the revolutions of the gradient stage's path (:data:`GRADIENT_LENGTHEN_MAX`)
+    when the objective's last gradient failed on the drift limit; True if it did.  The cached
+    gradient is dropped: it belongs to the shorter path."""
+    if not getattr(obj, "last_nonperiodic", False) or obj.cycles == "steady" or not obj.one_leg:
+        return False
+    n = 2 * int(obj.cycles)
+    if n > GRADIENT_LENGTHEN_MAX * gradient_cycles(obj.cadence_rpm):
+        return False
+    obj.set_path(n, one_leg=True)
+    obj.last_grad = None
+    return True
+
+
 def _use_gradient_path(obj) -> bool:
     """Put the objective on the gradient stages' path (:data:`GRADIENT_CYCLES`) when it is on
     the default one; True if it switched (``obj.set_path("steady")`` switches back)."""
@@ -536,11 +562,15 @@ def _rescaled(obj, x, v, g):
 EDGE_STALL = "stalled at the edge of the designs that simulate"
 
 
-def _converge_local(obj, xs, budget, cv, hist):
+def _converge_local(obj, xs, budget, cv, hist, lengthen=False):
     """The gradient stage of one start of method "converge", from xs with at most ``budget``
     evaluations: ``cv['local']`` restarted from its best point until the stopping test holds
-    (:data:`CONVERGE`).  Returns (x, power, Certificate, message) or None if the start point
-    failed."""
+    (:data:`CONVERGE`).  With ``lengthen`` (on the gradient stages' own path), a gradient at
+    the start point or at a round's best point that fails on the drift limit is evaluated again
+    on a path of twice the revolutions (:func:`_lengthen_gradient_path`), and the stage goes on
+    from that point on the longer path as from a new start (its restarts counted afresh: gains
+    across two paths are not comparable).  Returns (x, power, Certificate, message) or None if
+    the start point failed."""
     space = obj.space
     lo, hi = space.lower, space.upper
     stop_at = obj.nfev + int(budget)
@@ -552,6 +582,8 @@ def _converge_local(obj, xs, budget, cv, hist):
     try:
         with obj.stage(budget):
             v, g = obj.value_and_grad(x)
+            while v == FAILED and lengthen and _lengthen_gradient_path(obj):
+                v, g = obj.value_and_grad(x)
             hist.append((obj.nfev, obj.best[0]))
             if v == FAILED:
                 return None
@@ -613,11 +645,20 @@ def _converge_local(obj, xs, budget, cv, hist):
                     # the round's best point, with its gradient (evaluated again if the round
                     # found it by a value-only evaluation; that value then stands)
                     v1, g1 = _value_grad_at(obj, xb)
+                    longer = False
+                    while v1 == FAILED and lengthen and _lengthen_gradient_path(obj):
+                        longer = True
+                        v1, g1 = obj.value_and_grad(xb)
                     if v1 == FAILED:
                         cert = Certificate(last_gain=(vb - v) / abs(v), rounds=rounds,
                                            rtol=obj.rtol)
                         return xb, vb, cert, "the gradient at the best point failed"
-                    gain = (v1 - v) / abs(v)
+                    if longer:
+                        # a new start from xb on the longer path
+                        gain, prev_gain, rounds = math.nan, math.nan, 0
+                        round_evals = cv["round_evals"]
+                    else:
+                        gain = (v1 - v) / abs(v)
                     x, g = _rescaled(obj, xb, v1, g1)
                     v = v1
                 cert = _certify(obj, x, v, g, gain=gain, rounds=rounds, converged=False)
@@ -759,7 +800,7 @@ def _converge(obj, space, x0, max_evals, seed, chains, sa_options, bar, cv, free
         obj.reject_infeasible = False
         steady = _use_gradient_path(obj)
         try:
-            out = _converge_local(obj, xs, per - (obj.nfev - n0), cv, hist)
+            out = _converge_local(obj, xs, per - (obj.nfev - n0), cv, hist, lengthen=steady)
             # a perturbed start that does not simulate (the leg cannot follow, or the motion
             # is not periodic) is drawn again, up to START_REDRAWS times (seeded by the start)
             redraw = np.random.default_rng([seed, k])
@@ -769,7 +810,10 @@ def _converge(obj, space, x0, max_evals, seed, chains, sa_options, bar, cv, free
                 xs = np.clip(xa + redraw.normal(0.0, cv["spread"], space.n)
                              * (space.upper - space.lower), space.lower, space.upper)
                 if obj.feasible(xs):
-                    out = _converge_local(obj, xs, per - (obj.nfev - n0), cv, hist)
+                    if steady:  # a redrawn start begins on the gradient stages' own path
+                        obj.set_path(gradient_cycles(obj.cadence_rpm), one_leg=True)
+                    out = _converge_local(obj, xs, per - (obj.nfev - n0), cv, hist,
+                                          lengthen=steady)
             pv = math.nan
             if out is not None:
                 try:  # on the gradient stage's path, as its certificate
