@@ -626,6 +626,34 @@ def test_converge_keeps_the_start_point_where_only_the_end_fails_the_check(rider
     assert len(calls) >= 2 + O.EDGE_BISECTIONS
 
 
+def test_converge_does_not_rank_an_end_the_default_path_cannot_simulate(rider, monkeypatch):
+    """An end that passes the periodic check but that simulate()'s default path does not
+    simulate takes no part in the ranking: its message says so, and its start point (or the
+    edge search's point) stands for the start."""
+    import sys
+
+    O = sys.modules["chainopt.optimize"]
+    real = O._resimulate
+    ends = []
+
+    def default_fails_at_first_end(obj, x, rtol, path, what):
+        if what == "the default path" and (not ends or np.array_equal(ends[0], x)):
+            ends[:1] = [np.array(x, float)]
+            return math.nan
+        return real(obj, x, rtol, path, what)
+
+    monkeypatch.setattr(O, "_resimulate", default_fails_at_first_end)
+    cv = {"starts": 2, "max_starts": 2, "round_evals": 2, "rtol": 1e-5}
+    x0 = DesignSpace("circular").effort_start()
+    r = chainopt.optimize(rider, 90, ring="circular", max_evals=6, threads=2, progress=False,
+                          cv_options=cv, x0=x0)
+    first = next(e for e in r.starts if e.seed == 0)
+    assert "the default path does not simulate it: not used" in first.message
+    assert not np.array_equal(first.x, ends[0])
+    assert math.isfinite(first.mean_crank_power) and math.isnan(first.path_power)
+    assert not first.certificate.converged
+
+
 def test_edge_search_finds_where_the_periodic_check_starts_to_fail(monkeypatch):
     """The edge search keeps the best passing point of its bisection: along a segment whose
     power rises linearly and whose points fail the periodic check beyond 0.7 of the way (or

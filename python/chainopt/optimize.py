@@ -681,6 +681,15 @@ EDGE_BISECTIONS = 6
 EDGE_KEPT = "the periodic check and the default path pass"
 
 
+def _default_path_simulates(obj, x) -> bool:
+    """Whether design x simulates on the default path (``chainopt.simulate``'s steady
+    revolutions) at its default rtol and at the periodic check's: a start's end, or a point the
+    edge search keeps, must be one a user can simulate as it is.  Raises AccuracyError as
+    :func:`periodic_power` does."""
+    return all(math.isfinite(_resimulate(obj, x, rt, path_kwargs("steady"), "the default path"))
+               for rt in (SIMOPT_DEFAULTS["rtol"], PERIODIC_RTOL))
+
+
 def _edge_passes(obj, x) -> float:
     """The periodic power of x (:func:`periodic_power`) where x passes the periodic check and
     also simulates on the default path (``chainopt.simulate``'s steady revolutions, at its
@@ -692,11 +701,8 @@ def _edge_passes(obj, x) -> float:
         return math.nan
     try:
         p = periodic_power(obj, x)
-        if math.isfinite(p):
-            for rt in (SIMOPT_DEFAULTS["rtol"], PERIODIC_RTOL):
-                if not math.isfinite(_resimulate(obj, x, rt, path_kwargs("steady"),
-                                                 "the default path")):
-                    return math.nan
+        if math.isfinite(p) and not _default_path_simulates(obj, x):
+            return math.nan
     except AccuracyError:
         return math.nan
     return p
@@ -835,32 +841,37 @@ def _converge(obj, space, x0, max_evals, seed, chains, sa_options, bar, cv, free
             # paper's 4 revolutions of both legs); a fixed count of revolutions asked for is
             # the path the starts are judged on
             pp = pv if math.isfinite(pv) else v
-            per_p = pp
+            per_p, default_fails = pp, False
             if steady:
                 try:
                     per_p = periodic_power(obj, x)
+                    # and simulate()'s defaults must reproduce it (docs/model_sensitivity's
+                    # rigid-tendon 60-rpm ellipse, 820.94 W, passed the periodic check and
+                    # failed in revolution 1 at rtol 1e-5 from every start retry)
+                    if math.isfinite(per_p) and not _default_path_simulates(obj, x):
+                        per_p, default_fails = math.nan, True
                 except AccuracyError:
                     per_p = math.nan
             m = f"{cv['local']}: {m}"
             p0 = math.nan
             if not math.isfinite(per_p):
                 # both legs from the rider's initial state do not simulate (a leg that cannot
-                # follow the pedal, or a failed energy balance): the gradient stage's path (one
-                # leg where the symmetry holds) found a motion the other leg does not reach, so
-                # the end is no pedaling cycle of the rider and takes no part in the ranking
-                # (measured: a 60-rpm circle of 772.9 W on that path whose left leg fails from
-                # the rider's start, above the 755.7-W optimum of docs/model_sensitivity)
-                m += (f"; the periodic check failed (both legs from the rider's start do not "
+                # follow the pedal, a foot that drifts, or a failed energy balance): the
+                # gradient stage's path (one leg where the symmetry holds) found a motion the
+                # other leg does not reach, so the end is no pedaling cycle of the rider and
+                # takes no part in the ranking (measured: a 60-rpm circle of 772.9 W on that
+                # path whose left leg fails from the rider's start, above the 755.7-W optimum
+                # of docs/model_sensitivity); nor does one the default path cannot simulate
+                m += (f"; the default path does not simulate it: not used, {pp:.2f} W on the "
+                      "gradient stage's path" if default_fails else
+                      f"; the periodic check failed (both legs from the rider's start do not "
                       f"simulate): not used, {pp:.2f} W on the gradient stage's path")
                 # its start point, where that passes, stands for the start instead (not
                 # converged): a start never ranks below the design it began at (a known point
                 # of docs/model_sensitivity, 812.69 W, whose start climbed to 814.19 W where
                 # the periodic check fails, would otherwise leave the run at 803.64 W)
                 if steady:
-                    try:
-                        p0 = periodic_power(obj, xs)
-                    except AccuracyError:
-                        p0 = math.nan
+                    p0 = _edge_passes(obj, xs)
                 if math.isfinite(p0):
                     # between the two lies the edge of the designs whose periodic motion
                     # simulates: the best point of a bisection along the segment stands for
