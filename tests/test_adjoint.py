@@ -155,3 +155,41 @@ def test_method_argument(model, exc):
     assert b[0]["adj_checkpoints"][0] < a[0]["adj_checkpoints"][0]
     assert b[0]["adj_bytes"][0] > a[0]["adj_bytes"][0]
     assert np.linalg.norm(a[1] - b[1]) <= 3.2e-3 * np.linalg.norm(a[1])
+
+
+def test_gradient_falls_back_to_forward_sensitivities_where_the_adjoint_fails(monkeypatch):
+    """Where the adjoint's backward pass fails, chainopt.gradient takes the forward
+    sensitivities' gradient (the same call with method="forward", bit for bit); any other
+    failure is raised."""
+    from chainopt import objective as Ob
+    from chainopt.errors import IntegrationError
+
+    rider = chainopt.Rider.default()
+    x = SPACE.effort_start()
+    real, methods = _core.simulate_grad, []
+
+    def adjoint_fails(*a, method="adjoint", **k):
+        methods.append(method)
+        if method == "adjoint":
+            raise IntegrationError(f"right leg: {Ob.ADJOINT_FAILED_TEXT} near t = 0 s: CVodeB")
+        return real(*a, method=method, **k)
+
+    monkeypatch.setattr(_core, "simulate_grad", adjoint_fails)
+    p, g = chainopt.gradient(rider, 90, x, cycles=2, rtol=1e-6)
+    assert methods == ["adjoint", "forward"]
+    monkeypatch.setattr(_core, "simulate_grad", real)
+    a, b, n1, n2, phi_deg = SPACE.ring5(x)
+    info, gf = _core.simulate_grad(rider.core, (a, b, n1, n2, math.radians(phi_deg)),
+                                   SPACE.exc_vector(x), 90.0, **Ob.path_kwargs(2),
+                                   mode="chainline", rtol=1e-6, atol=1e-6,
+                                   perimeter=SPACE.teeth * SPACE.pitch, ring_grad=True,
+                                   threads=2, max_steps=200000, method="forward")
+    assert p == sum(info["mean_power"])
+    assert np.array_equal(g[:40], gf[:40])  # the excitation's 40 components, unmapped
+
+    def other_failure(*a, **k):
+        raise IntegrationError("right leg: CVODE failed at t = 0.1 s")
+
+    monkeypatch.setattr(_core, "simulate_grad", other_failure)
+    with pytest.raises(IntegrationError, match="CVODE failed"):
+        chainopt.gradient(rider, 90, x, cycles=2, rtol=1e-6)

@@ -25,7 +25,7 @@ from . import _checkpoint as ck
 from . import _core
 from . import _validate as V
 from .design import N_EXC, DesignSpace
-from .errors import AccuracyError, ChainoptError, ChainoptWarning
+from .errors import AccuracyError, ChainoptError, ChainoptWarning, IntegrationError
 from .simulate import DEFAULT_CYCLES, ENERGY_RESIDUAL_MAX, EnergyAccount, check_tolerances
 from .rider import Rider
 
@@ -50,6 +50,8 @@ GRADIENT_RTOL = 1e-6
 #: 0.2-0.43 a revolution and can still move 0.057 deg over the 6th, while the drifting design
 #: above changed by 0.48, 0.44, then 0.48 deg (factors 0.93 and 1.08).
 DRIFT_MAX = 1e-3
+#: what the C core's message says when the adjoint's backward integration fails (co_adjoint.c)
+ADJOINT_FAILED_TEXT = "the adjoint (backward) integration failed"
 #: what the C core's message says when a motion fails the drift limit (chainopt.h,
 #: CO_ERR_NONPERIODIC)
 NONPERIODIC_TEXT = "the motion is not periodic"
@@ -392,12 +394,20 @@ def _gradient(rider, space, cadence_rpm, x, *, rtol, atol, cycles, mode, threads
         raw, perimeter = (a, b, n1, n2, math.radians(phi_deg)), space.teeth * space.pitch
     else:
         raw, perimeter = space.fixed_ring().params, 0.0
-    info, g = _core.simulate_grad(rider.core, raw, exc, cadence_rpm,
-                                  **path_kwargs(cycles, one_leg, drift_max),
-                                  mode=mode,
-                                  rtol=rtol, atol=atol, perimeter=perimeter,
-                                  ring_grad=space.free_ring, threads=threads,
-                                  max_steps=max_steps)
+    kw = dict(**path_kwargs(cycles, one_leg, drift_max), mode=mode, rtol=rtol, atol=atol,
+              perimeter=perimeter, ring_grad=space.free_ring, threads=threads,
+              max_steps=max_steps)
+    try:
+        info, g = _core.simulate_grad(rider.core, raw, exc, cadence_rpm, **kw)
+    except IntegrationError as e:
+        if ADJOINT_FAILED_TEXT not in str(e):
+            raise
+        # where the adjoint's backward pass fails (co_adjoint.c), its cross-check, the forward
+        # sensitivities, gives the gradient: docs/model_sensitivity's saddle +2 cm free ring at
+        # 90 rpm, whose best design's backward pass failed in the spin-up revolutions at
+        # rtol 1e-7 (4 revolutions of one leg), where the forward one ran (2.6 s against the
+        # adjoint's 8.8 s to fail)
+        info, g = _core.simulate_grad(rider.core, raw, exc, cadence_rpm, **kw, method="forward")
     if space.free_ring:
         g = g.copy()
         g[N_EXC + 4] *= math.pi / 180.0  # phi in degrees in x, radians in C
@@ -416,7 +426,7 @@ def gradient(rider: Rider, cadence_rpm: float, x, ring="free", *, rtol: float = 
 
     The gradient comes from the CVODES adjoint of the simulation (one backward pass for all 40
     or 45 parameters; ``_core.simulate_grad(method="forward")`` gives forward sensitivities,
-    the cross-check); through the design mapping it includes the perimeter normalization of
+    the cross-check, and stands in where the adjoint's backward pass fails); through the design mapping it includes the perimeter normalization of
     free rings (only a/b matters: a dP/da + b dP/db = 0) and the wrap of mu into [0, 1).
     ``rtol``/``atol``: CVODE tolerances (atol defaults to rtol); the gradient agrees with
     central differences of tightly integrated powers to 4.4e-5 of its norm (worst component)
