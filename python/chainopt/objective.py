@@ -426,8 +426,9 @@ def gradient(rider: Rider, cadence_rpm: float, x, ring="free", *, rtol: float = 
 
     The gradient comes from the CVODES adjoint of the simulation (one backward pass for all 40
     or 45 parameters; ``_core.simulate_grad(method="forward")`` gives forward sensitivities,
-    the cross-check, and stands in where the adjoint's backward pass fails); through the design mapping it includes the perimeter normalization of
-    free rings (only a/b matters: a dP/da + b dP/db = 0) and the wrap of mu into [0, 1).
+    the cross-check, and stands in where the adjoint's backward pass fails); through the
+    design mapping it includes the perimeter normalization of free rings (only a/b matters:
+    a dP/da + b dP/db = 0) and the wrap of mu into [0, 1).
     ``rtol``/``atol``: CVODE tolerances (atol defaults to rtol); the gradient agrees with
     central differences of tightly integrated powers to 4.4e-5 of its norm (worst component)
     at rtol 1e-9 and to 4.0e-4 at the default 1e-6 (``tests/test_sensitivity.py``,
