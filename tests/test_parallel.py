@@ -164,3 +164,60 @@ def test_reproduce_in_worker_processes_gives_the_serial_numbers(tmp_path):
             b["cadences"]["90.0"][key]["mean_crank_power_W"]
     assert a["sensitivity_90rpm"] == b["sensitivity_90rpm"]
     assert (tmp_path / "workers" / "checkpoints" / "tau1.5-90rpm-seed0.json").exists()
+
+
+_PARENT = r"""
+import os, sys, time
+from chainopt import parallel
+
+if __name__ == "__main__":
+    with parallel.process_pool(1) as ex:
+        print(ex.submit(os.getpid).result(), flush=True)
+        ex.submit(time.sleep, 600)
+        time.sleep(600)
+"""
+
+
+def _running(pid: int) -> bool:
+    """Whether process ``pid`` runs (an exited one not yet reaped, a zombie, does not)."""
+    import os
+
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def test_pool_workers_end_with_their_parent(tmp_path):
+    """A process pool's workers (process_pool: the CLI's, map_study's, reproduce's) end once
+    the process that made them is killed by a signal it cannot catch, instead of running on
+    with their task."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    script = tmp_path / "parent.py"
+    script.write_text(_PARENT)
+    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
+    try:
+        worker = int(proc.stdout.readline())
+        os.kill(worker, 0)  # running
+        proc.kill()
+        proc.wait(10)
+        deadline = time.monotonic() + 20 * parallel.PARENT_POLL_S + 10
+        while time.monotonic() < deadline and _running(worker):
+            time.sleep(0.2)
+        if not _running(worker):
+            return
+        os.kill(worker, signal.SIGKILL)
+        pytest.fail("the pool's worker outlived its parent")
+    finally:
+        if proc.poll() is None:
+            proc.kill()

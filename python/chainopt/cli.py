@@ -594,12 +594,10 @@ def cmd_reproduce(args) -> int:
 
 def cmd_model_sensitivity(args) -> int:
     """Which modelling choices move the optimal ring (chainopt.study.model_sensitivity)."""
-    import concurrent.futures as cf
-    import multiprocessing
-
     from .model_study import (DEFAULT_ORDER, MODEL_CV_OPTIONS, load_model_sensitivity,
                               load_paper_anneals, load_ring_paths, model_sensitivity,
                               saved_paper_anneal, saved_ring_path)
+    from .parallel import process_pool
     from .report import write_model_sensitivity
 
     cv = dict(MODEL_CV_OPTIONS)
@@ -607,8 +605,7 @@ def cmd_model_sensitivity(args) -> int:
         cv["starts"] = args.starts
     ex = "serial"
     if args.workers > 1:
-        ex = cf.ProcessPoolExecutor(args.workers,
-                                    mp_context=multiprocessing.get_context("spawn"))
+        ex = process_pool(args.workers)
     rider = _rider_from_args(args)
     ck = os.path.join(args.out, "checkpoints")
     if not args.report_only:

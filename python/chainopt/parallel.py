@@ -87,12 +87,38 @@ def grid(**axes) -> list[dict]:
 
 
 # ------------------------------------------------------------------------------ running them
+#: seconds between a pool worker's looks at whether its parent process still runs
+PARENT_POLL_S = 1.0
+
+
+def _exit_with_parent(parent_pid: int) -> None:
+    """Pool worker initializer: a daemon thread ends the worker once its parent has gone (its
+    parent pid changes), so that a study stopped by a signal the parent cannot catch (SIGTERM,
+    SIGKILL) leaves no worker running on, still writing its task's checkpoints."""
+    import threading
+    import time
+
+    def watch():
+        while os.getppid() == parent_pid:
+            time.sleep(PARENT_POLL_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="chainopt-parent-watch").start()
+
+
+def process_pool(workers: int) -> cf.ProcessPoolExecutor:
+    """A local process pool of ``workers`` processes (the ``spawn`` start method) whose workers
+    end when the process that made it ends (:func:`_exit_with_parent`)."""
+    return cf.ProcessPoolExecutor(max_workers=workers,
+                                  mp_context=multiprocessing.get_context("spawn"),
+                                  initializer=_exit_with_parent, initargs=(os.getpid(),))
+
+
 def _make_executor(executor, ntasks):
     """(executor, owned) for the ``executor`` argument of :func:`map_study`."""
     workers = max(1, min(os.cpu_count() or 1, ntasks))
     if executor is None or executor == "processes":
-        ctx = multiprocessing.get_context("spawn")
-        return cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx), True
+        return process_pool(workers), True
     if executor == "threads":
         return cf.ThreadPoolExecutor(max_workers=workers), True
     if executor == "serial":

@@ -173,16 +173,12 @@ def reproduce(rider: Rider | None = None, cadences=(60.0, 90.0, 120.0), *,
     if workers > 1 and len(tasks) > 1:
         # one study per process: each is deterministic, so the numbers do not depend on how
         # the studies are spread over the workers; the parent reads each from its checkpoint
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
-
-        from .parallel import _Bar, map_study
+        from .parallel import _Bar, map_study, process_pool
 
         prog = True if progress is None else progress
         bar = _Bar(len(tasks)) if prog is True else (prog if callable(prog) else None)
         ndone = 0
-        with ProcessPoolExecutor(workers,
-                                 mp_context=multiprocessing.get_context("spawn")) as ex:
+        with process_pool(workers) as ex:
             for wave in waves:
                 jobs = [{"rider": t[2], "cadence_rpm": 90.0 if t[0] == "tau" else t[1],
                          "ckdir": ckdir, "tag": t[3], "resume": resume, "after": t[5],
