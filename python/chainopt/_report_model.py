@@ -527,9 +527,9 @@ def _edge_note(run) -> str:
     from .optimize import EDGE_KEPT
 
     if EDGE_KEPT in saved_best_message(run):
-        return ("; certified at the edge: the best start's end failed the periodic check, and "
-                "the best point between its start and that end that passes was kept, next to "
-                "one that fails")
+        return ("; certified at the edge: the best start's end failed the periodic check (or "
+                "the default path), and the best point between its start and that end that "
+                "passes both was kept, next to one that fails")
     return ("; certified at the edge: the best start stopped where every step along its "
             "projected gradient failed")
 
@@ -648,8 +648,9 @@ def write_model_sensitivity(ms: dict, out: str, *, rider=None, anneals=(), paths
              f"{100 * AGREE_TOL:g} % of its best, or when its best start stopped at the "
              "edge of the designs that simulate (its restarts stopped gaining and every step "
              "along its projected gradient failed, so that the gradient cannot vanish: the edge "
-             "holds the point; or its end failed the periodic check and the best point "
-             "between it and its start that passes was kept, next to one that fails) and at "
+             "holds the point; or its end failed the periodic check or `simulate()`'s "
+             "default path and the best point between it and its start that passes both was "
+             "kept, next to one that fails) and at "
              f"least 3 starts end within {100 * AGREE_TOL:g} % of it (`edge` in the tables).  "
              "A run whose best start converged or stopped at the edge but that fewer starts "
              "reached is optimized once more from that best design, its further starts "
