@@ -596,6 +596,15 @@ def test_converge_drops_a_start_whose_periodic_check_fails(rider, monkeypatch):
     assert r.starts[0] is other
 
 
+def _first_start_of_short_run(rider, x0):
+    """The first start (seed 0, from x0) of a 2-start, 6-evaluation run of method "converge"
+    on the 90-rpm circle."""
+    cv = {"starts": 2, "max_starts": 2, "round_evals": 2, "rtol": 1e-5}
+    r = chainopt.optimize(rider, 90, ring="circular", max_evals=6, threads=2, progress=False,
+                          cv_options=cv, x0=x0)
+    return next(e for e in r.starts if e.seed == 0)
+
+
 def test_converge_keeps_the_start_point_where_only_the_end_fails_the_check(rider, monkeypatch):
     """Where the end of a start fails the periodic check but its start point passes, and no
     point between them passes, the start point stands for the start (its periodic power, not
@@ -612,11 +621,8 @@ def test_converge_keeps_the_start_point_where_only_the_end_fails_the_check(rider
         return real(obj, x, *a, **k) if len(calls) == 2 else math.nan
 
     monkeypatch.setattr(O, "periodic_power", fail_first)
-    cv = {"starts": 2, "max_starts": 2, "round_evals": 2, "rtol": 1e-5}
     x0 = DesignSpace("circular").effort_start()
-    r = chainopt.optimize(rider, 90, ring="circular", max_evals=6, threads=2, progress=False,
-                          cv_options=cv, x0=x0)
-    first = next(e for e in r.starts if e.seed == 0)
+    first = _first_start_of_short_run(rider, x0)
     assert np.array_equal(first.x, x0)  # the first start begins at its anchor
     assert np.array_equal(calls[1], x0)
     assert first.mean_crank_power == real(Objective(rider, 90, DesignSpace("circular")), x0)
@@ -643,11 +649,7 @@ def test_converge_does_not_rank_an_end_the_default_path_cannot_simulate(rider, m
         return real(obj, x, rtol, path, what)
 
     monkeypatch.setattr(O, "_resimulate", default_fails_at_first_end)
-    cv = {"starts": 2, "max_starts": 2, "round_evals": 2, "rtol": 1e-5}
-    x0 = DesignSpace("circular").effort_start()
-    r = chainopt.optimize(rider, 90, ring="circular", max_evals=6, threads=2, progress=False,
-                          cv_options=cv, x0=x0)
-    first = next(e for e in r.starts if e.seed == 0)
+    first = _first_start_of_short_run(rider, DesignSpace("circular").effort_start())
     assert "the default path does not simulate it: not used" in first.message
     assert not np.array_equal(first.x, ends[0])
     assert math.isfinite(first.mean_crank_power) and math.isnan(first.path_power)
