@@ -697,3 +697,20 @@ def test_the_report_labels_edge_certificates_and_basin_stages():
     r["basin_fine"]["kept"] = "first"
     assert R._basin_note(r).endswith(
         "; fine basin stage (1 %) from it: 987.02 W, 3 of 4 starts within 0.1 % of the best")
+
+
+def test_report_notes_how_far_the_agreeing_starts_rings_lie_apart():
+    """The certificate table names the ratio and major-axis range of the starts within
+    AGREE_TOL of a run's best (none for the circle or a single agreeing start)."""
+    from chainopt._report_model import _agreeing_rings_note
+
+    def start(p, ratio, axis):
+        return {"mean_crank_power_W": p, "ring": {"ratio": ratio, "orientation_deg": axis}}
+
+    run = {"ring": "ellipse", "mean_crank_power_W": 1000.0,
+           "starts": [start(1000.0, 1.9, 100.0), start(999.5, 2.2, 110.0),
+                      start(998.9, 3.0, 80.0), {"mean_crank_power_W": None, "ring": None}]}
+    assert _agreeing_rings_note(run) == ("; the agreeing starts' rings: ratio 1.900-2.200, "
+                                         "major axis 100.0-110.0 deg")
+    assert _agreeing_rings_note(dict(run, starts=run["starts"][:1])) == ""
+    assert _agreeing_rings_note(dict(run, ring="circular")) == ""

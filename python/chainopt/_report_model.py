@@ -534,6 +534,25 @@ def _edge_note(run) -> str:
             "projected gradient failed")
 
 
+def _agreeing_rings_note(run) -> str:
+    """The certificate table's note on how far the rings of the starts that agree with a run's
+    best (within AGREE_TOL in power) lie apart: the power can agree along a ridge on which the
+    ring moves."""
+    from .optimize import AGREE_TOL
+
+    if run.get("ring") == "circular" or not run.get("starts"):
+        return ""
+    best = run["mean_crank_power_W"]
+    rings = [s["ring"] for s in run["starts"] if s.get("ring") and s.get("mean_crank_power_W")
+             is not None and s["mean_crank_power_W"] >= best * (1.0 - AGREE_TOL)]
+    if len(rings) < 2:
+        return ""
+    r = [g["ratio"] for g in rings]
+    o = [g["orientation_deg"] for g in rings]
+    return (f"; the agreeing starts' rings: ratio {min(r):.3f}-{max(r):.3f}, major axis "
+            f"{min(o):.1f}-{max(o):.1f} deg")
+
+
 def _basin_note(run) -> str:
     """The certificate table's note on a run's basin stages (model_study, "basin" and
     "basin_fine"): where each was kept, from which first result, and the lower optimum the
@@ -705,7 +724,7 @@ def write_model_sensitivity(ms: dict, out: str, *, rider=None, anneals=(), paths
         lines.append(f"| {r['alternative']} | {float(r['cadence_rpm']):g} | {r['ring']} | "
                      f"{r['mean_crank_power_W']:.2f} | {r['certificate_text']}"
                      + (_edge_note(r) if _cert_label(r) == "edge" else "")
-                     + f"{_basin_note(r)} |")
+                     + f"{_agreeing_rings_note(r)}{_basin_note(r)} |")
     if curves:
         lines += ["", "## Pedal angle", "",
                   "`pedal_angles.png`: the right foot's angle in the world over the cycle for the "
