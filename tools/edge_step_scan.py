@@ -11,9 +11,8 @@ foot angle's change over the last revolution (right / left leg).
     python tools/edge_step_scan.py passive-davy-90rpm-ellipse --gradient-cycles 8
 
 Prints the stage's end and message, the length of the step in the unit box (and its largest
-component), and the scan.  The figures of README.md's "Five runs are not certified" come from
-it (the 1 % and rigid tendons' 60-rpm ellipses, with --from-known; Davy & Audu's 90-rpm
-ellipse).
+component), and the scan.  The figures of docs/model.md's start retries on the 1 % and rigid
+tendons' 60-rpm ellipses come from it (with --from-known).
 """
 import argparse
 import json
