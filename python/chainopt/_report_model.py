@@ -13,7 +13,7 @@ import numpy as np
 
 from ._checkpoint import atomic_write_text
 from .errors import ChainoptError
-from .optimize import AGREE_TOL, CONVERGE, Certificate
+from .optimize import AGREE_TOL, CONVERGE, EDGE_KEPT, Certificate
 from .study import PAPER_TABLE1
 
 #: the paper's optimal ring (Table 1): the band the conclusion measures against -- ratio
@@ -524,7 +524,6 @@ def _edge_note(run) -> str:
     """The certificate table's note on a run certified at the edge: which edge holds its best
     start (model_study.stop_kind)."""
     from .model_study import saved_best_message
-    from .optimize import EDGE_KEPT
 
     if EDGE_KEPT in saved_best_message(run):
         return ("; certified at the edge: the best start's end failed the periodic check (or "
@@ -538,8 +537,6 @@ def _agreeing_rings_note(run) -> str:
     """The certificate table's note on how far the rings of the starts that agree with a run's
     best (within AGREE_TOL in power) lie apart: the power can agree along a ridge on which the
     ring moves."""
-    from .optimize import AGREE_TOL
-
     if run.get("ring") == "circular" or not run.get("starts"):
         return ""
     best = run["mean_crank_power_W"]

@@ -142,7 +142,7 @@ def _lengthen_gradient_path(obj) -> bool:
     """Double the revolutions of the gradient stage's path (:data:`GRADIENT_LENGTHEN_MAX`)
     when the objective's last gradient failed on the drift limit; True if it did.  The cached
     gradient is dropped: it belongs to the shorter path."""
-    if not getattr(obj, "last_nonperiodic", False) or obj.cycles == "steady" or not obj.one_leg:
+    if not obj.last_nonperiodic or obj.cycles == "steady" or not obj.one_leg:
         return False
     n = 2 * int(obj.cycles)
     if n > GRADIENT_LENGTHEN_MAX * gradient_cycles(obj.cadence_rpm):
@@ -150,6 +150,17 @@ def _lengthen_gradient_path(obj) -> bool:
     obj.set_path(n, one_leg=True)
     obj.last_grad = None
     return True
+
+
+def _grad_lengthened(obj, x, v, g, lengthen):
+    """(power, gradient, lengthened) at x from its failed or successful evaluation (v, g): with
+    ``lengthen``, a failure on the drift limit evaluated again on longer paths
+    (:func:`_lengthen_gradient_path`) until one succeeds or the longest fails."""
+    longer = False
+    while v == FAILED and lengthen and _lengthen_gradient_path(obj):
+        v, g = obj.value_and_grad(x)
+        longer = True
+    return v, g, longer
 
 
 def _use_gradient_path(obj) -> bool:
@@ -581,9 +592,7 @@ def _converge_local(obj, xs, budget, cv, hist, lengthen=False):
     cert = Certificate(rtol=obj.rtol)
     try:
         with obj.stage(budget):
-            v, g = obj.value_and_grad(x)
-            while v == FAILED and lengthen and _lengthen_gradient_path(obj):
-                v, g = obj.value_and_grad(x)
+            v, g, _ = _grad_lengthened(obj, x, *obj.value_and_grad(x), lengthen)
             hist.append((obj.nfev, obj.best[0]))
             if v == FAILED:
                 return None
@@ -644,11 +653,8 @@ def _converge_local(obj, xs, budget, cv, hist, lengthen=False):
                 else:
                     # the round's best point, with its gradient (evaluated again if the round
                     # found it by a value-only evaluation; that value then stands)
-                    v1, g1 = _value_grad_at(obj, xb)
-                    longer = False
-                    while v1 == FAILED and lengthen and _lengthen_gradient_path(obj):
-                        longer = True
-                        v1, g1 = obj.value_and_grad(xb)
+                    v1, g1, longer = _grad_lengthened(obj, xb, *_value_grad_at(obj, xb),
+                                                      lengthen)
                     if v1 == FAILED:
                         cert = Certificate(last_gain=(vb - v) / abs(v), rounds=rounds,
                                            rtol=obj.rtol)
@@ -691,9 +697,8 @@ def _default_path_simulates(obj, x) -> bool:
 
 
 def _edge_passes(obj, x) -> float:
-    """The periodic power of x (:func:`periodic_power`) where x passes the periodic check and
-    also simulates on the default path (``chainopt.simulate``'s steady revolutions, at its
-    default rtol and at the periodic check's), else nan: a design kept at the edge must be one
+    """The periodic power of x (:func:`periodic_power`) where x is feasible, passes the periodic
+    check and :func:`_default_path_simulates`, else nan: a design kept at the edge must be one
     a user can simulate as it is (measured before the start retries kept an unsettled run,
     docs/model.md: 0.953 of the way along the 1 % tendon's 60-rpm segment below, the periodic
     check passed and the default path failed)."""
