@@ -118,6 +118,9 @@ def test_one_exception_family(rider):
         assert isinstance(e, ChainoptError) and isinstance(e, RuntimeError)
         assert str(e).startswith("right leg: CVODE failed") and "(" not in str(e)[:5]
         assert math.isfinite(e.time) and math.isfinite(e.crank_angle)
+        assert e.status == "CO_ERR_CVODE"  # which failure: the forward integration
     import pickle
     back = pickle.loads(pickle.dumps(e))
     assert type(back) is IntegrationError and back.time == e.time and str(back) == str(e)
+    assert back.status == e.status
+    assert IntegrationError("raised outside the core").status is None

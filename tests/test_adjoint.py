@@ -171,7 +171,8 @@ def test_gradient_falls_back_to_forward_sensitivities_where_the_adjoint_fails(mo
     def adjoint_fails(*a, method="adjoint", **k):
         methods.append(method)
         if method == "adjoint":
-            raise IntegrationError(f"right leg: {Ob.ADJOINT_FAILED_TEXT} near t = 0 s: CVodeB")
+            raise IntegrationError("right leg: the adjoint (backward) integration failed near "
+                                   "t = 0 s: CVodeB", status=Ob.ADJOINT_FAILED)
         return real(*a, method=method, **k)
 
     monkeypatch.setattr(_core, "simulate_grad", adjoint_fails)
@@ -188,8 +189,61 @@ def test_gradient_falls_back_to_forward_sensitivities_where_the_adjoint_fails(mo
     assert np.array_equal(g[:40], gf[:40])  # the excitation's 40 components, unmapped
 
     def other_failure(*a, **k):
-        raise IntegrationError("right leg: CVODE failed at t = 0.1 s")
+        # the status decides, not the text
+        raise IntegrationError("right leg: CVODE failed at t = 0.1 s (not the adjoint (backward) "
+                               "integration failed)", 0.1, 0.5, "CO_ERR_CVODE")
 
     monkeypatch.setattr(_core, "simulate_grad", other_failure)
     with pytest.raises(IntegrationError, match="CVODE failed"):
         chainopt.gradient(rider, 90, x, cycles=2, rtol=1e-6)
+
+
+#: the model study's saddle +2 cm free ring at 90 rpm: its best design before the forward
+#: sensitivities stood in (docs/model_sensitivity/checkpoints/known_points.json), whose
+#: adjoint's backward pass fails at rtol 1e-7 on 4 revolutions of one leg (measured: in
+#: 6.6 s; 9.5 s while the failure still set off the 4 start retries of the forward pass)
+def _saddle_backward_failure():
+    import json
+    import os
+
+    from chainopt.model_study import alternative_rider
+
+    path = os.path.join(os.path.dirname(__file__), os.pardir, "docs", "model_sensitivity",
+                        "checkpoints", "known_points.json")
+    with open(path, encoding="utf-8") as fh:
+        x = np.asarray(json.load(fh)["saddle+2cm-90rpm-free"][0]["x"], float)
+    return alternative_rider("saddle+2cm"), x
+
+
+def test_a_failed_backward_pass_carries_its_status_and_is_not_retried(monkeypatch):
+    """A backward pass that fails raises IntegrationError with status CO_ERR_ADJOINT (the
+    forward pass ran: its time is nan, and the start retries, which retry CO_ERR_CVODE, do not
+    run), and the optimizers' gradient is then the forward sensitivities' (their own call)."""
+    from chainopt import objective as Ob
+    from chainopt.errors import IntegrationError
+
+    rider, x = _saddle_backward_failure()
+    real, raised = _core.simulate_grad, []
+
+    def spy(*a, **k):
+        try:
+            return real(*a, **k)
+        except IntegrationError as e:
+            raised.append((k.get("method"), e))
+            raise
+
+    monkeypatch.setattr(_core, "simulate_grad", spy)
+    p, g, _ = Ob._gradient(rider, SPACE, 90.0, x, rtol=1e-7, atol=1e-7, cycles=4,
+                           mode="chainline", threads=1, one_leg=True)
+    monkeypatch.setattr(_core, "simulate_grad", real)
+    [(method, e)] = raised
+    assert method is None and e.status == Ob.ADJOINT_FAILED and math.isnan(e.time)
+    assert "adjoint (backward) integration failed" in str(e)
+    a, b, n1, n2, phi_deg = SPACE.ring5(x)
+    info, gf = _core.simulate_grad(rider.core, (a, b, n1, n2, math.radians(phi_deg)),
+                                   SPACE.exc_vector(x), 90.0, **Ob.path_kwargs(4, one_leg=True),
+                                   mode="chainline", rtol=1e-7, atol=1e-7,
+                                   perimeter=SPACE.teeth * SPACE.pitch, ring_grad=True,
+                                   threads=1, max_steps=200000, method="forward")
+    assert p == sum(info["mean_power"])
+    assert np.array_equal(g[:40], gf[:40])

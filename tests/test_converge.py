@@ -490,7 +490,7 @@ def _gradient_settling_after(monkeypatch, revolutions):
     import sys
 
     from chainopt.errors import IntegrationError
-    from chainopt.objective import NONPERIODIC_TEXT
+    from chainopt.objective import NONPERIODIC
 
     Ob = sys.modules["chainopt.objective"]
     real, seen = Ob._gradient, []
@@ -498,7 +498,8 @@ def _gradient_settling_after(monkeypatch, revolutions):
     def fake(*a, cycles, **k):
         seen.append(cycles)
         if cycles != "steady" and cycles < revolutions:
-            raise IntegrationError(f"right leg: {NONPERIODIC_TEXT}: the foot angle changed")
+            raise IntegrationError("right leg: the motion is not periodic: the foot angle "
+                                   "changed", status=NONPERIODIC)
         return real(*a, cycles=cycles, **k)
 
     monkeypatch.setattr(Ob, "_gradient", fake)

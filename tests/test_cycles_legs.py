@@ -113,9 +113,10 @@ def test_the_foot_angle_must_return_for_a_steady_revolution(rider):
         never = simulate(rider, ring, cadence_rpm=90, record=False, steady=(2, 3, 1e-4),
                          drift_tol=0.0)
     assert never.cycles == 3 and not any(never.stats["steady"])
-    with pytest.raises(chainopt.IntegrationError, match="not periodic"):
+    with pytest.raises(chainopt.IntegrationError, match="not periodic") as ei:
         chainopt._core.simulate(rider.core, ring.params, Excitation.default().vector, 90.0,
                                 cycles=3, samples_per_cycle=0, drift_max=1e-9, drift_decay=0.0)
+    assert ei.value.status == "CO_ERR_NONPERIODIC"  # what the optimizers' path test reads
     # a change beyond drift_max that shrinks (here from 5.9 deg over the first revolution to
     # 0.03 deg over the second) is a settling transient, not a failure
     r2 = simulate(rider, ring, cadence_rpm=90, record=False, cycles=2, drift_max=1e-9)

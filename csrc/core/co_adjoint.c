@@ -364,7 +364,7 @@ int co_adjoint_gradient(void *mem, leg_ctx *c, const sens_setup *ss, const doubl
     if (!flag) flag = CVodeSetJacEvalFrequency(bmem, 1);
   }
   if (flag) {
-    status = co_seterr(err, errsz, CO_ERR_CVODE, "%s leg: adjoint set-up failed: %s", side,
+    status = co_seterr(err, errsz, CO_ERR_ADJOINT, "%s leg: adjoint set-up failed: %s", side,
                        c->msg);
     goto cleanup;
   }
@@ -377,7 +377,7 @@ int co_adjoint_gradient(void *mem, leg_ctx *c, const sens_setup *ss, const doubl
     if (flag >= 0) flag = CVodeGetB(mem, which, &tret, yB);
     if (flag >= 0) flag = CVodeGetQuadB(mem, which, &tret, qB);
     if (flag < 0) {
-      status = co_seterr(err, errsz, CO_ERR_CVODE,
+      status = co_seterr(err, errsz, CO_ERR_ADJOINT,
                          "%s leg: the adjoint (backward) integration failed near t = %.6g s: %s",
                          side, tret, c->msg);
       goto cleanup;
@@ -391,7 +391,7 @@ int co_adjoint_gradient(void *mem, leg_ctx *c, const sens_setup *ss, const doubl
         flag = CVodeReInitB(mem, which, ta, yB);
         if (!flag) flag = CVodeQuadReInitB(mem, which, qB);
         if (flag) {
-          status = co_seterr(err, errsz, CO_ERR_CVODE, "%s leg: CVodeReInitB failed: %s", side,
+          status = co_seterr(err, errsz, CO_ERR_ADJOINT, "%s leg: CVodeReInitB failed: %s", side,
                              c->msg);
           goto cleanup;
         }

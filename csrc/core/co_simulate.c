@@ -286,6 +286,9 @@ static int simulate_leg_from(const co_model *m, const co_crank *crank, const co_
     status = co_adjoint_gradient(r.mem, r.c, ss, r.lmt0, r.y, res->cycles[leg], sres, leg, err,
                                  errsz);
     res->workspace_bytes[leg] += sres->adj_bytes[leg];
+    /* CO_ERR_ADJOINT: the forward pass ran, so no start retry (co_simulate_leg retries
+     * CO_ERR_CVODE only); where the backward pass failed its message says */
+    if (status == CO_ERR_ADJOINT) res->fail_t = res->fail_theta = NAN;
   }
   co_leg_free(&r, ss);
   return status;

@@ -43,8 +43,9 @@ static PyObject *result_info(const co_simresult *r, int na) {
 }
 
 /* raise the exception of a failed co_simulate / co_simulate_sens: ValueError for a bad argument,
- * ModelError for what the model cannot do, IntegrationError(message, time, crank angle) when the
- * integrator failed, ChainoptError otherwise */
+ * ModelError for what the model cannot do, IntegrationError(message, time, crank angle, status
+ * name) when the integrator failed (the forward pass, the periodic test or the adjoint's
+ * backward pass: callers tell them apart by the status, not the text), ChainoptError otherwise */
 static void raise_sim_error(int st, const char *err, const co_simresult *r) {
   if (st == CO_ERR_NOMEM) {
     PyErr_SetString(PyExc_MemoryError, err);
@@ -52,8 +53,10 @@ static void raise_sim_error(int st, const char *err, const co_simresult *r) {
     PyErr_SetString(PyExc_ValueError, err);
   } else if (st == CO_ERR_MODEL) {
     PyErr_SetString(ModelError, err);
-  } else if (st == CO_ERR_CVODE || st == CO_ERR_NONFINITE || st == CO_ERR_NONPERIODIC) {
-    PyObject *e = PyObject_CallFunction(IntegrationError, "sdd", err, r->fail_t, r->fail_theta);
+  } else if (st == CO_ERR_CVODE || st == CO_ERR_NONFINITE || st == CO_ERR_NONPERIODIC ||
+             st == CO_ERR_ADJOINT) {
+    PyObject *e = PyObject_CallFunction(IntegrationError, "sdds", err, r->fail_t, r->fail_theta,
+                                        co_status_name(st));
     if (e) {
       PyErr_SetObject(IntegrationError, e);
       Py_DECREF(e);

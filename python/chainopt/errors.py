@@ -28,19 +28,24 @@ class ChainoptError(Exception):
 
 
 class IntegrationError(ChainoptError, RuntimeError):
-    """The integrator (CVODES) failed; ``time`` [s] and ``crank_angle`` [rad] say where, the
-    message why."""
+    """The integrator (CVODES) failed; ``time`` [s] and ``crank_angle`` [rad] say where (nan
+    where the message says it), the message why, and ``status`` which failure it is: the C
+    core's status name (``csrc/include/chainopt/chainopt.h``): ``"CO_ERR_CVODE"`` (the forward
+    integration), ``"CO_ERR_NONFINITE"``, ``"CO_ERR_NONPERIODIC"`` (the motion fails the drift
+    limit, ``drift_max``) or ``"CO_ERR_ADJOINT"`` (the adjoint method's backward pass); None
+    when raised outside the core."""
 
-    def __init__(self, message, time=math.nan, crank_angle=math.nan):
+    def __init__(self, message, time=math.nan, crank_angle=math.nan, status=None):
         super().__init__(message)
         self.time = float(time)
         self.crank_angle = float(crank_angle)
+        self.status = None if status is None else str(status)
 
     def __str__(self) -> str:
         return str(self.args[0]) if self.args else ""
 
     def __reduce__(self):  # picklable across processes (parallel studies)
-        return (type(self), (str(self), self.time, self.crank_angle))
+        return (type(self), (str(self), self.time, self.crank_angle, self.status))
 
 
 class ModelError(ChainoptError, ValueError):

@@ -50,11 +50,12 @@ GRADIENT_RTOL = 1e-6
 #: 0.2-0.43 a revolution and can still move 0.057 deg over the 6th, while the drifting design
 #: above changed by 0.48, 0.44, then 0.48 deg (factors 0.93 and 1.08).
 DRIFT_MAX = 1e-3
-#: what the C core's message says when the adjoint's backward integration fails (co_adjoint.c)
-ADJOINT_FAILED_TEXT = "the adjoint (backward) integration failed"
-#: what the C core's message says when a motion fails the drift limit (chainopt.h,
-#: CO_ERR_NONPERIODIC)
-NONPERIODIC_TEXT = "the motion is not periodic"
+#: :attr:`IntegrationError.status` of a failed backward pass of the adjoint method
+#: (co_adjoint.c; chainopt.h)
+ADJOINT_FAILED = "CO_ERR_ADJOINT"
+#: :attr:`IntegrationError.status` of a motion that fails the drift limit (co_simulate.c;
+#: chainopt.h)
+NONPERIODIC = "CO_ERR_NONPERIODIC"
 
 
 def path_kwargs(cycles, one_leg: bool = False, drift_max: float | None = None) -> dict:
@@ -353,9 +354,8 @@ class Objective:
             self.last_nonperiodic = False
         except (ChainoptError, ValueError) as e:
             p, g = math.nan, None
-            # the drift limit's error (co_simulate.c, CO_ERR_NONPERIODIC): the motion has not
-            # settled within the path's revolutions
-            self.last_nonperiodic = NONPERIODIC_TEXT in str(e)
+            # the drift limit's error: the motion has not settled within the path's revolutions
+            self.last_nonperiodic = getattr(e, "status", None) == NONPERIODIC
         dt = time.perf_counter() - t
         self.time_grad += dt
         self.nfev += 1
@@ -400,7 +400,7 @@ def _gradient(rider, space, cadence_rpm, x, *, rtol, atol, cycles, mode, threads
     try:
         info, g = _core.simulate_grad(rider.core, raw, exc, cadence_rpm, **kw)
     except IntegrationError as e:
-        if ADJOINT_FAILED_TEXT not in str(e):
+        if e.status != ADJOINT_FAILED:
             raise
         # where the adjoint's backward pass fails (co_adjoint.c), its cross-check, the forward
         # sensitivities, gives the gradient: docs/model_sensitivity's saddle +2 cm free ring at

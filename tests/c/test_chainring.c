@@ -170,6 +170,8 @@ static void test_errors(void) {
   CHECK(co_crank_init(&c, &sq, CO_RADIUS_PAPER, 0, 90, 512, 0, err, sizeof err) == CO_ERR_ARG);
   CHECK(co_crank_init(&c, &sq, CO_RADIUS_CHAINLINE, 0, 90, 512, 0, err, sizeof err) == CO_OK);
   CHECK(strcmp(co_status_name(CO_ERR_CVODE), "CO_ERR_CVODE") == 0);
+  /* IntegrationError.status */
+  CHECK(strcmp(co_status_name(CO_ERR_ADJOINT), "CO_ERR_ADJOINT") == 0);
   CHECK(strlen(co_sundials_version()) >= 5);
 }
 

@@ -38,8 +38,9 @@ extern "C" {
   X(CO_ERR_NONFINITE, -4, "non-finite value in state or output")    \
   X(CO_ERR_CVODE, -5, "ODE integration failed")                     \
   X(CO_ERR_STOPPED, -6, "stopped by caller")                        \
-  X(CO_ERR_BUSY, -7, "workspace in use by another thread")                \
-  X(CO_ERR_NONPERIODIC, -8, "the motion is not periodic")
+  X(CO_ERR_BUSY, -7, "workspace in use by another thread")          \
+  X(CO_ERR_NONPERIODIC, -8, "the motion is not periodic")           \
+  X(CO_ERR_ADJOINT, -9, "the adjoint method's backward pass failed")
 
 enum co_status {
 #define CO_STATUS_ENUM(name, value, text) name = value,

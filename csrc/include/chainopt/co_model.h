@@ -613,7 +613,10 @@ typedef struct co_sensresult {
  * the power agrees with co_simulate's to the integration tolerance, not bit for bit (so does the
  * adjoint method's: CVodeF refreshes the Newton matrix at each checkpoint); without
  * sopt->errcon the forward sensitivities are not in the error test (their accuracy follows the
- * state's step sequence: tests/test_sensitivity.py and tests/test_adjoint.py measure it). */
+ * state's step sequence: tests/test_sensitivity.py and tests/test_adjoint.py measure it).
+ * A failure of the adjoint method's backward pass (its set-up, CVodeB or the restart at t_a)
+ * returns CO_ERR_ADJOINT, with res->fail_t nan; the forward pass had run, so it is not a start
+ * transient's failure and is not retried from other initial foot angles. */
 int co_simulate_sens(const co_model *m, const co_ring *ring, const co_simopts *opt,
                      const co_sensopts *sopt, co_simresult *res, co_sensresult *sres, char *err,
                      size_t errsz);
