@@ -575,6 +575,16 @@ def _basin_note(run) -> str:
         else:
             note += (f"; fine basin stage (starts perturbed by {pct}), from "
                      f"{f['from_W']:.2f} W ({f['from_certificate'].rsplit('; ', 1)[-1]})")
+    kn = run.get("knee")
+    if kn:
+        lim = f"knee flexion >= {kn['min_deg']:g} deg"
+        if kn.get("kept") != "knee":
+            note += (f"; knee stage ({lim}) from it: {kn['knee_W']:.2f} W, "
+                     f"{kn['knee_certificate'].rsplit('; ', 1)[-1]}")
+        else:
+            first = kn["from_certificate"].rsplit("; ", 1)[-1]
+            note += (f"; **with the {lim}** (knee stage), from {kn['from_W']:.2f} W at "
+                     f"{kn['from_knee_deg']:.2f} deg ({first})")
     return note
 
 
@@ -591,7 +601,8 @@ def write_model_sensitivity(ms: dict, out: str, *, rider=None, anneals=(), paths
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from .model_study import FINE_BASIN_SPREAD
+    from .knee import KNEE_MIN_DEG
+    from .model_study import FINE_BASIN_SPREAD, KNEE_STARTS
     from .plotting import plot_pedal_angles, plot_ring_path, plot_tornado
 
     os.makedirs(out, exist_ok=True)
@@ -677,7 +688,14 @@ def write_model_sensitivity(ms: dict, out: str, *, rider=None, anneals=(), paths
              "`basin_fine`: whether it is a local optimum that starts near it come back to); "
              "where a stage is kept, the run's certificate is that stage's, and the table of "
              "certificates names the first result and the lower optimum the first starts "
-             "agreed on.", ""]
+             "agreed on.  A run still uncertified whose best design's least knee flexion lies "
+             f"below {KNEE_MIN_DEG:g} deg is held by the straight knee's dead point, where the "
+             "motion cannot be integrated and the starts end at different points of that "
+             f"edge: it is optimized once more with the knee flexion kept at {KNEE_MIN_DEG:g} "
+             "deg or more, a constraint the gradient stage follows (`chainopt.knee`, "
+             f"{KNEE_STARTS} starts from the best design and perturbations of it by "
+             f"{100 * FINE_BASIN_SPREAD:g} %; the knee stage, `knee` in the run's record), and "
+             "where that is certified it is the run's result, an optimum with the limit.", ""]
     lines += _reproduce_lines(ms, anneals, paths, command_out or out)
     for cad in cads:
         lines += [f"## {cad:g} rpm", ""] + conclusion(ms, cad) + [""]

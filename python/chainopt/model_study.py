@@ -379,6 +379,52 @@ def _fine_basin(rec: dict, run, record_of) -> dict:
     return rec
 
 
+#: starts of the knee-limited stage (chainopt.knee.knee_constrained): the best design and 2
+#: perturbations of it (FINE_BASIN_SPREAD), each with at most KNEE_EVALS evaluations (measured
+#: on the saddle +2 cm free ring at 90 rpm: from three of its ends SLSQP with the limit reached
+#: 991.75, 991.85 and 991.90 W within 60-100 evaluations)
+KNEE_STARTS = 3
+KNEE_EVALS = 160
+
+
+def _knee_stage(rec: dict, rider, task: dict, record_of) -> dict:
+    """The knee-limited stage of a run's record ``rec`` (``"knee"`` in it): where the run is
+    not certified after its basin stages and its best design's least knee flexion on the
+    gradient stages' path is below chainopt.knee.KNEE_MIN_DEG, its optimum lies at the straight
+    knee's dead point, where its starts end at different points of that edge.  The
+    optimization is run once more with that least flexion as a constraint
+    (:func:`chainopt.knee.knee_constrained`, from the best design); its result is kept where it
+    is certified (it answers the problem with the limit: the record says so), else the first
+    result stands.  A record that does not want it, or has it, is returned as it is."""
+    from .knee import KNEE_MIN_DEG, knee_constrained, least_knee_flexion
+    from .optimize import gradient_cycles
+
+    if rec.get("knee") is not None or run_certified(rec["certificate"], saved_best_message(rec)):
+        return rec
+    cad, ring = float(rec["cadence_rpm"]), rec["ring"]
+    space = DesignSpace(ring)
+    x = np.asarray(rec["result"]["x"], float)
+    k0 = least_knee_flexion(rider, cad, space, x, cycles=gradient_cycles(cad))
+    if not (math.isfinite(k0) and k0 < KNEE_MIN_DEG):
+        return rec
+    r5 = knee_constrained(rider, cad, ring, x, min_deg=KNEE_MIN_DEG, starts=KNEE_STARTS,
+                          spread=FINE_BASIN_SPREAD, seed=task["seed"],
+                          max_evals_per_start=KNEE_EVALS, threads=task["threads"],
+                          cv_options=task["cv_options"])
+    stage = {"min_deg": KNEE_MIN_DEG, "from_W": rec["mean_crank_power_W"],
+             "from_knee_deg": k0, "knee_W": r5.mean_crank_power,
+             "from_certificate": rec["certificate_text"],
+             "knee_certificate": r5.certificate.summary()}
+    if _certified_result(r5):
+        rec = record_of(r5)
+        stage["kept"] = "knee"
+    else:
+        rec = dict(rec)
+        stage["kept"] = "first"
+    rec["knee"] = stage
+    return rec
+
+
 def continuation_order(cadences) -> dict:
     """Which cadence each cadence's optimizations continue from: the middle one of the sorted
     cadences (the lower middle for an even count) from none, every other from its neighbour
@@ -411,8 +457,16 @@ def _sensitivity_task(task: dict) -> dict:
             saved = json.load(fh)
         if saved.get("settings") == json.loads(json.dumps(settings)):
             wants = _wants_basin(saved["certificate"], saved_best_message(saved))
-            if not wants or saved.get("basin_fine") is not None:
+            if not wants:
                 return saved
+            if saved.get("basin_fine") is not None:
+                # its basin stages stand as saved: the knee-limited stage alone, where due
+                out = _knee_stage(saved, rider, task, lambda r5: dict(
+                    _run_record(name, cad, ring, settings, r5, saved.get("retry"),
+                                saved.get("basin")), basin_fine=saved.get("basin_fine")))
+                if out is not saved and base:
+                    atomic_write_text(base + ".json", json.dumps(out, indent=1))
+                return out
             if saved.get("basin") is not None:
                 saved_ok = saved
     def run(start, tag, spread=None):
@@ -431,6 +485,9 @@ def _sensitivity_task(task: dict) -> dict:
         # from the saved best (the first optimization and its stages stand as saved)
         out = _fine_basin(saved_ok, run, lambda r4: _run_record(
             name, cad, ring, settings, r4, saved_ok.get("retry"), saved_ok.get("basin")))
+        out = _knee_stage(out, rider, task, lambda r5: dict(
+            _run_record(name, cad, ring, settings, r5, out.get("retry"), out.get("basin")),
+            basin_fine=out.get("basin_fine")))
         if base:
             atomic_write_text(base + ".json", json.dumps(out, indent=1))
         return out
@@ -472,6 +529,9 @@ def _sensitivity_task(task: dict) -> dict:
     if basin is not None:
         out = _fine_basin(out, run, lambda r4: _run_record(name, cad, ring, settings, r4,
                                                            retry, basin))
+        out = _knee_stage(out, rider, task, lambda r5: dict(
+            _run_record(name, cad, ring, settings, r5, retry, basin),
+            basin_fine=out.get("basin_fine")))
     if base:
         os.makedirs(os.path.dirname(base) or ".", exist_ok=True)
         atomic_write_text(base + ".json", json.dumps(out, indent=1))

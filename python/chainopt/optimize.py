@@ -347,6 +347,9 @@ class OptResult:
             if why is None and b == f"{b.split()[0]} upper" and b.split()[0].endswith(".n"):
                 why = ("the block end of eq. 1's shapes (at n = 12 the burst falls from 0.87 A "
                        "to 0.21 A within +-0.1 sigma of its edge; chainopt.excitation)")
+            if why is None and b.startswith("knee flexion"):
+                why = ("the least knee flexion required (chainopt.knee): below it lies the "
+                       "straight knee's dead point, where the motion cannot be integrated")
             if why is None:
                 why = ("the requested ratio limit" if b.startswith("ratio") else
                        "a bound of the search space, not of the physics: the optimum may lie "
