@@ -44,11 +44,15 @@ def _certified(run) -> bool:
 
 
 def _cert_label(run) -> str:
-    """"yes" (converged), "edge" (at the edge of the designs that simulate) or "no"."""
+    """"yes" (converged), "edge" (at the edge of the designs that simulate), "knee" (an
+    optimum with the least knee flexion of the knee stage, model_study._knee_stage) or
+    "no"."""
     from .model_study import saved_best_message, stop_kind
 
     if not _certified(run):
         return "no"
+    if (run.get("knee") or {}).get("kept") == "knee":
+        return "knee"
     return "edge" if stop_kind(run["certificate"], saved_best_message(run)) == "edge" else "yes"
 
 
