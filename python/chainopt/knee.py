@@ -132,6 +132,30 @@ def tangential_gradient(space: DesignSpace, x, g, power, kgz=None, active=False)
     return float(np.linalg.norm(pg)), names
 
 
+#: how far above the limit a start below it is moved [deg], and in at most how many Newton steps
+RESTORE_MARGIN = 0.05
+RESTORE_STEPS = 5
+
+
+def _restore(rider, cad, space, x, cycles, min_deg, pool):
+    """A start below the limit moved onto its feasible side: Newton steps on the least flexion
+    along its gradient in the unit box, each of (min_deg + RESTORE_MARGIN - K) / |dK/dz|^2 dK/dz
+    (derived: the least-norm step of the linearized limit), at most RESTORE_STEPS.  SLSQP from
+    an infeasible start next to the straight knee's edge found no feasible point in a round
+    (measured: the rigid tendon's 60-rpm ellipse from its best design, 3.54 deg, 40
+    evaluations).  Returns (x, steps taken); x as given where it is feasible or no step helps."""
+    lo, w = space.lower, space.upper - space.lower
+    z = (np.asarray(x, float) - lo) / w
+    steps = 0
+    for _ in range(RESTORE_STEPS):
+        k0, gk = least_knee_flexion_grad(rider, cad, space, lo + z * w, cycles=cycles, pool=pool)
+        if not math.isfinite(k0) or k0 >= min_deg or not float(gk @ gk) > 0:
+            break
+        z = np.clip(z + (min_deg + RESTORE_MARGIN - k0) / float(gk @ gk) * gk, 0.0, 1.0)
+        steps += 1
+    return lo + z * w, steps
+
+
 def _probe(obj, space, x, v, cycles, min_deg, pool, line=True) -> dict:
     """At the feasible point ``x`` (power ``v`` on the stage's path): the projected gradient
     (:func:`tangential_gradient`) and, with ``line``, the best relative gain of the steps of
@@ -269,6 +293,7 @@ def knee_constrained(rider, cadence_rpm: float, ring: str, x0, *, min_deg: float
                     grad[:] = -gk / 10.0
                 return (min_deg - kz) / 10.0  # in units of 10 deg, as the power's scale
 
+            xs, restored = _restore(rider, cadence_rpm, space, xs, cycles, min_deg, pool)
             v0, g0 = obj.value_and_grad(xs)
             if v0 == FAILED:
                 ends.append(StartEnd(xs, math.nan, Certificate(rtol=obj.rtol), seed + k,
@@ -323,6 +348,8 @@ def knee_constrained(rider, cadence_rpm: float, ring: str, x0, *, min_deg: float
             else:
                 msg = "the start's evaluations are spent"
                 probe = None
+            if restored:
+                msg = f"its start moved onto the limit ({restored} Newton steps); " + msg
             vb, xb = best_feasible
             if xb is None:
                 ends.append(StartEnd(xs, math.nan, Certificate(rtol=obj.rtol), seed + k,
