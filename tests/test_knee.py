@@ -165,3 +165,17 @@ def test_the_study_runs_the_knee_stage_where_the_straight_knee_holds_an_uncertif
     rec = _record()
     assert M._knee_stage(rec, None, task, lambda r5: {}) is rec
     assert len(calls) == n
+
+
+def test_a_start_below_the_limit_is_moved_onto_it(rider):
+    """_restore: Newton steps on the least flexion bring a start below the limit to its
+    feasible side; a feasible start is left where it is."""
+    space = DesignSpace("circular")
+    x0 = space.encode(Excitation.default())
+    k0 = K.least_knee_flexion(rider, 90.0, space, x0, cycles=4)
+    x1, steps = K._restore(rider, 90.0, space, x0, 4, k0 + 0.3, None)
+    k1 = K.least_knee_flexion(rider, 90.0, space, x1, cycles=4)
+    assert 1 <= steps <= K.RESTORE_STEPS and k1 >= k0 + 0.3
+    x2, steps2 = K._restore(rider, 90.0, space, x0, 4, k0 - 0.3, None)
+    # (the unit box's round trip only)
+    assert steps2 == 0 and np.allclose(x2, x0, rtol=0.0, atol=1e-13)
