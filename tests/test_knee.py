@@ -151,6 +151,7 @@ def test_the_study_runs_the_knee_stage_where_the_straight_knee_holds_an_uncertif
     kw = calls[0]
     assert kw["min_deg"] == K.KNEE_MIN_DEG and kw["starts"] == M.KNEE_STARTS
     assert kw["spread"] == M.FINE_BASIN_SPREAD and kw["max_evals_per_start"] == M.KNEE_EVALS
+    assert kw["max_starts"] == M.KNEE_MAX_STARTS
     certify[0] = False
     rec = _record()
     out = M._knee_stage(rec, None, task, lambda r5: {"from": r5})

@@ -212,13 +212,16 @@ def _probe(obj, space, x, v, cycles, min_deg, pool, line=True) -> dict:
 
 
 def knee_constrained(rider, cadence_rpm: float, ring: str, x0, *, min_deg: float = KNEE_MIN_DEG,
-                     starts: int = 3, spread: float = 0.01, seed: int = 0,
+                     starts: int = 3, max_starts: int | None = None, spread: float = 0.01,
+                     seed: int = 0,
                      max_evals_per_start: int = 160, threads: int = 1, cv_options=None):
     """Maximize the mean crank power of designs of ``ring`` (``"free"``, ``"ellipse"`` or
     ``"circular"``) at ``cadence_rpm`` with the least knee flexion (:func:`least_knee_flexion`,
     every revolution of the gradient stages' path) >= ``min_deg``: from ``x0`` and from
     ``starts - 1`` perturbations of it (N(0, ``spread`` x range), seeded, drawn again up to
-    3 times where the start does not simulate), each SLSQP restarted from its best feasible
+    3 times where the start does not simulate), then further perturbed starts, one at a time,
+    until ``agree`` (:data:`chainopt.optimize.CONVERGE`) end within 0.1 % of the best or
+    ``max_starts`` have run (as method ``"converge"`` adds its starts), each SLSQP restarted from its best feasible
     point (:data:`ROUND_EVALS` evaluations a round) until a round gains less than
     ``gain_tol`` (:data:`chainopt.optimize.CONVERGE`) or ``max_evals_per_start`` are spent.
 
@@ -249,7 +252,9 @@ def knee_constrained(rider, cadence_rpm: float, ring: str, x0, *, min_deg: float
         from concurrent.futures import ThreadPoolExecutor
         pool = ThreadPoolExecutor(threads)
     rng = np.random.default_rng(seed)
-    perturb = [None] + [rng.normal(0.0, spread, space.n) for _ in range(max(0, starts - 1))]
+    # drawn in order, so that the first starts - 1 are those of a run with max_starts = starts
+    M = max(starts, max_starts or starts)
+    perturb = [None] + [rng.normal(0.0, spread, space.n) for _ in range(max(0, M - 1))]
     hist, ends = [], []
     label = f"knee flexion >= {min_deg:g} deg"
 
@@ -257,7 +262,9 @@ def knee_constrained(rider, cadence_rpm: float, ring: str, x0, *, min_deg: float
         return least_knee_flexion(rider, cadence_rpm, space, x, cycles=cycles)
 
     try:
-        for k in range(starts):
+        for k in range(M):
+            if k >= starts and _agreeing(ends) >= cv["agree"]:
+                break
             n0 = obj.nfev
             x00 = np.clip(np.asarray(x0, float), lo, hi)
             xs = x00

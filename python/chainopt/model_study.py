@@ -380,10 +380,12 @@ def _fine_basin(rec: dict, run, record_of) -> dict:
 
 
 #: starts of the knee-limited stage (chainopt.knee.knee_constrained): the best design and 2
-#: perturbations of it (FINE_BASIN_SPREAD), each with at most KNEE_EVALS evaluations (measured
+#: perturbations of it (FINE_BASIN_SPREAD), then more until 3 agree, KNEE_MAX_STARTS in all,
+#: each with at most KNEE_EVALS evaluations (measured
 #: on the saddle +2 cm free ring at 90 rpm: from three of its ends SLSQP with the limit reached
 #: 991.75, 991.85 and 991.90 W within 60-100 evaluations)
 KNEE_STARTS = 3
+KNEE_MAX_STARTS = 6
 KNEE_EVALS = 160
 
 
@@ -408,7 +410,7 @@ def _knee_stage(rec: dict, rider, task: dict, record_of) -> dict:
     if not (math.isfinite(k0) and k0 < KNEE_MIN_DEG):
         return rec
     r5 = knee_constrained(rider, cad, ring, x, min_deg=KNEE_MIN_DEG, starts=KNEE_STARTS,
-                          spread=FINE_BASIN_SPREAD, seed=task["seed"],
+                          max_starts=KNEE_MAX_STARTS, spread=FINE_BASIN_SPREAD, seed=task["seed"],
                           max_evals_per_start=KNEE_EVALS, threads=task["threads"],
                           cv_options=task["cv_options"])
     stage = {"min_deg": KNEE_MIN_DEG, "from_W": rec["mean_crank_power_W"],
