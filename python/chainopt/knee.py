@@ -8,8 +8,8 @@ end at different points of that edge: the model study's saddle +2 cm free ring a
 starts ending at least knee flexions of 3.47-3.91 deg and 967-991 W, 1 within 0.1 % of the best
 (``docs/model_sensitivity``).  Given as an inequality constraint, knee flexion >= ``min_deg``
 over every revolution of the gradient stage's path, the edge is one a gradient method can
-follow (NLopt's SLSQP), and the starts meet at its KKT point: measured from three of those
-ends, with the limit at 4 deg, 991.75, 991.85 and 991.90 W.
+follow (NLopt's SLSQP), and the starts meet at its KKT point: the study's knee stage, with the
+limit at 4 deg, ends 3 of 3 starts within 0.1 % (991.04, 991.02 and 990.88 W).
 
 Knee flexion is the negative of gait2392's ``knee_angle`` (:mod:`chainopt.joint_ranges`'
 convention), in degrees.  Its least value over the path is the least recorded sample refined by
