@@ -554,6 +554,11 @@ def _agreeing_rings_note(run) -> str:
             f"{min(o):.1f}-{max(o):.1f} deg")
 
 
+def _not_kept(stage: str, power: float, certificate: str) -> str:
+    """The note on a stage whose result was not kept: its power and how many starts agreed."""
+    return f"; {stage} from it: {power:.2f} W, {certificate.rsplit('; ', 1)[-1]}"
+
+
 def _basin_note(run) -> str:
     """The certificate table's note on a run's basin stages (model_study, "basin" and
     "basin_fine"): where each was kept, from which first result, and the lower optimum the
@@ -562,8 +567,7 @@ def _basin_note(run) -> str:
     if not b:
         return ""
     if b.get("kept") != "basin":
-        note = (f"; basin stage from it: {b['basin_W']:.2f} W, "
-                f"{b['basin_certificate'].rsplit('; ', 1)[-1]}")
+        note = _not_kept("basin stage", b["basin_W"], b["basin_certificate"])
     else:
         first = b["from_certificate"].rsplit("; ", 1)[-1]
         other = b.get("other_optimum_W")
@@ -574,8 +578,7 @@ def _basin_note(run) -> str:
     if f:
         pct = f"{100 * f['spread']:g} %"
         if f.get("kept") != "fine basin":
-            note += (f"; fine basin stage ({pct}) from it: {f['basin_W']:.2f} W, "
-                     f"{f['basin_certificate'].rsplit('; ', 1)[-1]}")
+            note += _not_kept(f"fine basin stage ({pct})", f["basin_W"], f["basin_certificate"])
         else:
             note += (f"; fine basin stage (starts perturbed by {pct}), from "
                      f"{f['from_W']:.2f} W ({f['from_certificate'].rsplit('; ', 1)[-1]})")
@@ -583,8 +586,7 @@ def _basin_note(run) -> str:
     if kn:
         lim = f"knee flexion >= {kn['min_deg']:g} deg"
         if kn.get("kept") != "knee":
-            note += (f"; knee stage ({lim}) from it: {kn['knee_W']:.2f} W, "
-                     f"{kn['knee_certificate'].rsplit('; ', 1)[-1]}")
+            note += _not_kept(f"knee stage ({lim})", kn["knee_W"], kn["knee_certificate"])
         else:
             first = kn["from_certificate"].rsplit("; ", 1)[-1]
             note += (f"; **with the {lim}** (knee stage), from {kn['from_W']:.2f} W at "

@@ -369,13 +369,21 @@ def _fine_basin(rec: dict, run, record_of) -> dict:
     stage = {"spread": FINE_BASIN_SPREAD, "from_W": rec["mean_crank_power_W"],
              "basin_W": r4.mean_crank_power, "from_certificate": rec["certificate_text"],
              "basin_certificate": r4.certificate.summary()}
-    if _keep_second(SimpleNamespace(mean_crank_power=rec["mean_crank_power_W"]), r4):
-        rec = record_of(r4)
-        stage["kept"] = "fine basin"
+    keep = _keep_second(SimpleNamespace(mean_crank_power=rec["mean_crank_power_W"]), r4)
+    return _with_stage(rec, "basin_fine", stage, "fine basin", r4 if keep else None, record_of)
+
+
+def _with_stage(rec: dict, key: str, stage: dict, label: str, kept, record_of) -> dict:
+    """The record after a stage: ``record_of(kept)`` where the stage's result ``kept`` is kept
+    (``stage["kept"] = label``), else a copy of ``rec`` (``"first"``); with ``stage`` under
+    ``key``."""
+    if kept is not None:
+        rec = record_of(kept)
+        stage["kept"] = label
     else:
         rec = dict(rec)
         stage["kept"] = "first"
-    rec["basin_fine"] = stage
+    rec[key] = stage
     return rec
 
 
@@ -417,14 +425,8 @@ def _knee_stage(rec: dict, rider, task: dict, record_of) -> dict:
              "from_knee_deg": k0, "knee_W": r5.mean_crank_power,
              "from_certificate": rec["certificate_text"],
              "knee_certificate": r5.certificate.summary()}
-    if _certified_result(r5):
-        rec = record_of(r5)
-        stage["kept"] = "knee"
-    else:
-        rec = dict(rec)
-        stage["kept"] = "first"
-    rec["knee"] = stage
-    return rec
+    return _with_stage(rec, "knee", stage, "knee", r5 if _certified_result(r5) else None,
+                       record_of)
 
 
 def continuation_order(cadences) -> dict:
