@@ -221,16 +221,20 @@ def knee_constrained(rider, cadence_rpm: float, ring: str, x0, *, min_deg: float
     ``starts - 1`` perturbations of it (N(0, ``spread`` x range), seeded, drawn again up to
     3 times where the start does not simulate), then further perturbed starts, one at a time,
     until ``agree`` (:data:`chainopt.optimize.CONVERGE`) end within 0.1 % of the best or
-    ``max_starts`` have run (as method ``"converge"`` adds its starts), each SLSQP restarted from its best feasible
-    point (:data:`ROUND_EVALS` evaluations a round) until a round gains less than
-    ``gain_tol`` (:data:`chainopt.optimize.CONVERGE`) or ``max_evals_per_start`` are spent.
+    ``max_starts`` have run (as method ``"converge"`` adds its starts).  A start below the
+    limit is first moved onto it (:func:`_restore`); then SLSQP, restarted from its best
+    feasible point (:data:`ROUND_EVALS` evaluations a round) until a round gains less than
+    ``gain_tol`` and the point is certified (below), or ``max_evals_per_start`` are spent.
 
     Each start's end is judged as method ``"converge"`` judges its starts: by its periodic
     power (:func:`chainopt.objective.periodic_power`), which, and the default path
     (``chainopt.simulate``'s defaults), must simulate, or the end is not used.  It is converged
     when its last round gained less than ``gain_tol`` and its projected gradient
     (:func:`tangential_gradient`, the limit's normal removed where it holds the point) is below
-    ``pg_tol``.  Returns an :class:`chainopt.optimize.OptResult` (method
+    ``pg_tol``, or no step along that gradient gains ``gain_tol`` (:func:`_probe`); where no
+    such step keeps the limit and simulates, it stopped at the edge of the designs that
+    simulate (:data:`chainopt.optimize.EDGE_STALL`), as a start of method "converge" can.
+    Returns an :class:`chainopt.optimize.OptResult` (method
     ``"converge+knee"``) whose certificate counts the starts within 0.1 % of the best."""
     import nlopt
 

@@ -389,9 +389,9 @@ def _with_stage(rec: dict, key: str, stage: dict, label: str, kept, record_of) -
 
 #: starts of the knee-limited stage (chainopt.knee.knee_constrained): the best design and 2
 #: perturbations of it (FINE_BASIN_SPREAD), then more until 3 agree, KNEE_MAX_STARTS in all,
-#: each with at most KNEE_EVALS evaluations (measured
-#: on the saddle +2 cm free ring at 90 rpm: from three of its ends SLSQP with the limit reached
-#: 991.75, 991.85 and 991.90 W within 60-100 evaluations)
+#: each with at most KNEE_EVALS evaluations (measured on the saddle +2 cm free ring at 90 rpm:
+#: SLSQP with the limit from three of its ends reached 991.75, 991.85 and 991.90 W within
+#: 60-100 evaluations; the stage, 3 of 3 within 0.1 % in about 23 min on one core)
 KNEE_STARTS = 3
 KNEE_MAX_STARTS = 6
 KNEE_EVALS = 160
