@@ -95,7 +95,11 @@ def least_knee_flexion_grad(rider, cadence_rpm: float, space: DesignSpace, x, *,
     if not math.isfinite(k0):
         return k0, np.zeros(space.n)
     dz = np.where(z + step <= 1.0, step, -step)
-    pts = [lo + (z + dz[j] * np.eye(space.n)[j]) * w for j in range(space.n)]
+    pts = []
+    for j in range(space.n):
+        zz = z.copy()
+        zz[j] += dz[j]
+        pts.append(lo + zz * w)
     vals = list(pool.map(f, pts)) if pool is not None else [f(p) for p in pts]
     g = np.zeros(space.n)
     for j, v in enumerate(vals):
@@ -116,10 +120,17 @@ def tangential_gradient(space: DesignSpace, x, g, power, kgz=None, active=False)
     bound-held components zeroed), with the component along the constraint's normal removed
     where the power's gradient points out of the feasible side (the multiplier of one active
     constraint, from the KKT conditions, derived)."""
-    from .objective import bounds_held
-
     w = space.upper - space.lower
     gz = np.asarray(g, float) * w / max(abs(float(power)), 1e-300)
+    pg, names = _projected(space, x, gz, kgz, active)
+    return float(np.linalg.norm(pg)), names
+
+
+def _projected(space: DesignSpace, x, gz, kgz, active):
+    """(the unit-box gradient ``gz`` (any positive scaling) projected as in
+    :func:`tangential_gradient`, the names of what holds it)."""
+    from .objective import bounds_held
+
     hold, at_lo = bounds_held(space, x, gz)
     names = [f"{space.names[i]} {'lower' if at_lo[i] else 'upper'}" for i in np.flatnonzero(hold)]
     pg = np.where(hold, 0.0, gz)
@@ -129,7 +140,7 @@ def tangential_gradient(space: DesignSpace, x, g, power, kgz=None, active=False)
         if nn > 0 and float(pg @ n) < 0:  # the power rises where the flexion falls
             pg = pg - (float(pg @ n) / nn) * n
             names.append("knee flexion limit")
-    return float(np.linalg.norm(pg)), names
+    return pg, names
 
 
 #: how far above the limit a start below it is moved [deg], and in at most how many Newton steps
@@ -178,14 +189,7 @@ def _probe(obj, space, x, v, cycles, min_deg, pool, line=True) -> dict:
     out["pg"], out["active"] = tangential_gradient(space, x, gg, vg, gk, on_limit)
     if not line:
         return out
-    from .objective import bounds_held
-
-    gz = gg * w
-    hold, _ = bounds_held(space, x, gz)
-    d = np.where(hold, 0.0, gz)
-    n = np.where(hold, 0.0, gk)
-    if on_limit and float(n @ n) > 0 and float(d @ n) < 0:
-        d = d - (float(d @ n) / float(n @ n)) * n
+    d, _ = _projected(space, x, gg * w, gk, on_limit)
     if not float(np.linalg.norm(d)) > 0:
         return out
     d = d / np.linalg.norm(d)
@@ -282,16 +286,16 @@ def knee_constrained(rider, cadence_rpm: float, ring: str, x0, *, min_deg: float
             obj.set_path(cycles, one_leg=True)
             seen = {}  # z bytes -> [power, least flexion]
 
-            def f(z, grad, seen=seen):
+            def f(z, grad):
                 x = lo + np.clip(z, 0.0, 1.0) * w
                 v, g = obj.value_and_grad(x)
                 hist.append((obj.nfev, obj.best[0]))
                 seen.setdefault(np.asarray(z).tobytes(), [math.nan, math.nan])[0] = v
                 if grad.size:
-                    grad[:] = g * w / scale[0]
-                return v / scale[0]
+                    grad[:] = g * w / scale
+                return v / scale
 
-            def c(z, grad, seen=seen):
+            def c(z, grad):
                 kz, gk = least_knee_flexion_grad(rider, cadence_rpm, space,
                                                  lo + np.clip(z, 0.0, 1.0) * w,
                                                  cycles=cycles, pool=pool)
@@ -311,7 +315,7 @@ def knee_constrained(rider, cadence_rpm: float, ring: str, x0, *, min_deg: float
                                        obj.nfev - n0, f"LD_SLSQP with {label}: the start "
                                        "point failed", 0))
                 continue
-            scale = [20.0 * float(np.linalg.norm(g0 * w)) or 1.0]
+            scale = 20.0 * float(np.linalg.norm(g0 * w)) or 1.0
             x, v, kx = xs, v0, knee(xs)
             best_feasible = (v, x) if kx >= min_deg - FEASIBLE_TOL else (-math.inf, None)
             gain, rounds, msg, probe = math.nan, 0, "", None
